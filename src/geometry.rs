@@ -1,0 +1,411 @@
+//! Particle generation on lattices, shape volumes and point-in-shape tests.
+//!
+//! Every generator places particle centres at the centres of lattice cells that tile (box,
+//! cylinder) or approximate (sphere) the shape, so that "extent of the centres plus half a
+//! lattice step" equals the geometry wherever the lattice can be fitted exactly:
+//!
+//! * **Box**: per axis `n_k = max(1, round(L_k / h))` cells of size `L_k / n_k`, centres at
+//!   `min_k + (i + 1/2) L_k / n_k`.
+//! * **Cylinder** (axis `+z` from `base_centre`, radius `R`, height `H`): `n_z = max(1,
+//!   round(H / h))` layers at `z = base + (k + 1/2) H / n_z`. In each layer a square lattice of
+//!   `n = max(1, round(2R / h))` columns of step `h_xy = 2R / n` across the diameter, at
+//!   `c_i = (i - (n - 1)/2) h_xy`. An odd `n` puts a column on the axis and keeps the points
+//!   with `c_i^2 + c_j^2 <= (R - h_xy/2)^2`; an even `n` straddles the axis, its rows nearest
+//!   the axis are at `±h_xy/2`, and it keeps `c_i^2 + c_j^2 <= (R - h_xy/2)^2 + (h_xy/2)^2`
+//!   (exact integer tests on `a = 2i - n + 1`, `b = 2j - n + 1`). Either way the outermost
+//!   centres along x and y are at `±(R - h_xy/2)`, so the x and y extents of the centres plus
+//!   half a step each side equal the diameter. Allowing both parities lets the node count
+//!   follow the spacing in steps of half a ring.
+//! * **Sphere**: cubic lattice of step `h` centred on the centre; the points with
+//!   `|p - c| <= R - h/2` (plus `1e-9 h`) are kept. No particle is generated when `h > 2R`.
+//!
+//! Every particle of a body gets the same volume, the exact shape volume divided by the number
+//! of particles, so the total mass is exact.
+
+use std::f64::consts::PI;
+
+use glam::DVec3;
+
+use crate::scenario::Shape;
+
+/// Particles of one body as generated from its shape.
+#[derive(Clone, Debug, PartialEq)]
+pub struct BodyParticles {
+    /// Particle centres (m).
+    pub positions: Vec<DVec3>,
+    /// Volume of every particle (m^3): exact shape volume / number of particles (0 when no
+    /// particle was generated).
+    pub volume: f64,
+    /// Nominal spacing the particles were generated with (m).
+    pub spacing: f64,
+}
+
+/// Relative tolerance of [`contains`].
+const CONTAINS_TOL: f64 = 1e-12;
+
+/// Number of cylinder layers along the axis.
+fn cylinder_layers(height: f64, spacing: f64) -> usize {
+    ((height / spacing).round() as usize).max(1)
+}
+
+/// Number of in-plane lattice columns `n` across the cylinder's diameter.
+fn cylinder_columns(radius: f64, spacing: f64) -> i64 {
+    ((2.0 * radius / spacing).round() as i64).max(1)
+}
+
+/// Number of box cells along an axis of length `len`.
+fn box_cells(len: f64, spacing: f64) -> usize {
+    ((len / spacing).round() as usize).max(1)
+}
+
+/// Exact volume of `shape` (m^3).
+pub fn volume(shape: &Shape) -> f64 {
+    match *shape {
+        Shape::Cylinder { radius, height, .. } => PI * radius * radius * height,
+        Shape::Box { min, max } => {
+            let d = max - min;
+            d.x * d.y * d.z
+        }
+        Shape::Sphere { radius, .. } => 4.0 / 3.0 * PI * radius.powi(3),
+    }
+}
+
+/// Lattice steps `(s_x, s_y, s_z)` of the particles [`generate`] places in `shape` at
+/// `spacing`: each particle stands for a cell of that size centred on it.
+pub fn lattice_steps(shape: &Shape, spacing: f64) -> DVec3 {
+    match *shape {
+        Shape::Cylinder { radius, height, .. } => {
+            let h_xy = 2.0 * radius / cylinder_columns(radius, spacing) as f64;
+            let dz = height / cylinder_layers(height, spacing) as f64;
+            DVec3::new(h_xy, h_xy, dz)
+        }
+        Shape::Box { min, max } => {
+            let d = max - min;
+            DVec3::new(
+                d.x / box_cells(d.x, spacing) as f64,
+                d.y / box_cells(d.y, spacing) as f64,
+                d.z / box_cells(d.z, spacing) as f64,
+            )
+        }
+        Shape::Sphere { .. } => DVec3::splat(spacing),
+    }
+}
+
+/// Upper bound on the number of particles [`generate`] would create, computed without
+/// generating them (used to refuse absurdly fine spacings before allocating). Returns
+/// `f64::INFINITY` for non-finite or non-positive input.
+pub fn estimated_count(shape: &Shape, spacing: f64) -> f64 {
+    if !(spacing > 0.0 && spacing.is_finite()) {
+        return f64::INFINITY;
+    }
+    let est = match *shape {
+        Shape::Cylinder { radius, height, .. } => {
+            let n = (2.0 * radius / spacing).round().max(1.0);
+            (height / spacing).round().max(1.0) * n * n
+        }
+        Shape::Box { min, max } => {
+            let d = max - min;
+            (d.x / spacing).round().max(1.0)
+                * (d.y / spacing).round().max(1.0)
+                * (d.z / spacing).round().max(1.0)
+        }
+        Shape::Sphere { radius, .. } => (2.0 * (radius / spacing).ceil() + 1.0).powi(3),
+    };
+    if est.is_finite() {
+        est
+    } else {
+        f64::INFINITY
+    }
+}
+
+/// Generate the particles of `shape` at nominal `spacing` (see the module documentation for
+/// the lattices).
+///
+/// Expects finite, positive dimensions and spacing (as checked by
+/// [`Scenario::validate`](crate::scenario::Scenario::validate)); the work and memory are
+/// proportional to [`estimated_count`].
+pub fn generate(shape: &Shape, spacing: f64) -> BodyParticles {
+    let mut positions = Vec::new();
+    match *shape {
+        Shape::Cylinder {
+            base_centre,
+            radius,
+            height,
+        } => {
+            let nz = cylinder_layers(height, spacing);
+            let n = cylinder_columns(radius, spacing);
+            let h_xy = 2.0 * radius / n as f64;
+            let dz = height / nz as f64;
+            let mut disc = Vec::new();
+            for i in 0..n {
+                for j in 0..n {
+                    let (a, b) = (2 * i - n + 1, 2 * j - n + 1);
+                    if a * a + b * b <= (n - 1) * (n - 1) + (1 - n % 2) {
+                        disc.push((0.5 * a as f64 * h_xy, 0.5 * b as f64 * h_xy));
+                    }
+                }
+            }
+            positions.reserve(disc.len() * nz);
+            for k in 0..nz {
+                let z = base_centre.z + (k as f64 + 0.5) * dz;
+                positions.extend(
+                    disc.iter()
+                        .map(|&(x, y)| DVec3::new(base_centre.x + x, base_centre.y + y, z)),
+                );
+            }
+        }
+        Shape::Box { min, max } => {
+            let d = max - min;
+            let n = [
+                box_cells(d.x, spacing),
+                box_cells(d.y, spacing),
+                box_cells(d.z, spacing),
+            ];
+            let step = DVec3::new(d.x / n[0] as f64, d.y / n[1] as f64, d.z / n[2] as f64);
+            positions.reserve(n[0] * n[1] * n[2]);
+            for k in 0..n[2] {
+                for j in 0..n[1] {
+                    for i in 0..n[0] {
+                        let idx = DVec3::new(i as f64, j as f64, k as f64) + 0.5;
+                        positions.push(min + idx * step);
+                    }
+                }
+            }
+        }
+        Shape::Sphere { centre, radius } => {
+            let limit = radius - 0.5 * spacing + 1e-9 * spacing;
+            if limit >= 0.0 {
+                let k_max = (limit / spacing).floor() as i64;
+                for k in -k_max..=k_max {
+                    for j in -k_max..=k_max {
+                        for i in -k_max..=k_max {
+                            let off = DVec3::new(i as f64, j as f64, k as f64) * spacing;
+                            if off.length() <= limit {
+                                positions.push(centre + off);
+                            }
+                        }
+                    }
+                }
+            }
+        }
+    }
+    let volume = if positions.is_empty() {
+        0.0
+    } else {
+        volume(shape) / positions.len() as f64
+    };
+    BodyParticles {
+        positions,
+        volume,
+        spacing,
+    }
+}
+
+/// Whether `p` lies strictly inside `shape`, shrunk by a relative tolerance of `1e-12` (points
+/// on the surface, or within that tolerance of it, are outside).
+pub fn contains(shape: &Shape, p: DVec3) -> bool {
+    match *shape {
+        Shape::Cylinder {
+            base_centre,
+            radius,
+            height,
+        } => {
+            let d = p - base_centre;
+            let r_in = radius * (1.0 - CONTAINS_TOL);
+            d.x * d.x + d.y * d.y < r_in * r_in
+                && d.z > CONTAINS_TOL * height
+                && d.z < height * (1.0 - CONTAINS_TOL)
+        }
+        Shape::Box { min, max } => {
+            let tol = (max - min) * CONTAINS_TOL;
+            p.cmpgt(min + tol).all() && p.cmplt(max - tol).all()
+        }
+        Shape::Sphere { centre, radius } => (p - centre).length() < radius * (1.0 - CONTAINS_TOL),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn bounds(ps: &[DVec3]) -> (DVec3, DVec3) {
+        ps.iter().fold(
+            (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY)),
+            |(lo, hi), &p| (lo.min(p), hi.max(p)),
+        )
+    }
+
+    fn close(a: f64, b: f64) -> bool {
+        (a - b).abs() <= 1e-12 * a.abs().max(b.abs()).max(1e-300)
+    }
+
+    fn assert_vec_close(a: DVec3, b: DVec3, scale: f64) {
+        assert!((a - b).abs().max_element() <= 1e-12 * scale, "{a} != {b}");
+    }
+
+    #[test]
+    fn box_counts_volume_extents() {
+        let shape = Shape::Box {
+            min: DVec3::new(-1.0, 0.0, 2.0),
+            max: DVec3::new(1.0, 0.5, 2.3),
+        };
+        let bp = generate(&shape, 0.1);
+        assert_eq!(bp.positions.len(), 20 * 5 * 3);
+        assert!(close(bp.volume * bp.positions.len() as f64, volume(&shape)));
+        let (lo, hi) = bounds(&bp.positions);
+        let s = lattice_steps(&shape, 0.1);
+        assert_vec_close(lo, DVec3::new(-1.0, 0.0, 2.0) + 0.5 * s, 1.0);
+        assert_vec_close(hi, DVec3::new(1.0, 0.5, 2.3) - 0.5 * s, 1.0);
+        assert!(bp.positions.iter().all(|&p| contains(&shape, p)));
+        assert!(estimated_count(&shape, 0.1) >= bp.positions.len() as f64);
+    }
+
+    #[test]
+    fn box_non_commensurate_and_thin() {
+        let shape = Shape::Box {
+            min: DVec3::ZERO,
+            max: DVec3::new(1.04, 0.01, 1.0),
+        };
+        let bp = generate(&shape, 0.1);
+        assert_eq!(bp.positions.len(), 10 * 10);
+        assert!(close(bp.volume * bp.positions.len() as f64, volume(&shape)));
+        let (lo, hi) = bounds(&bp.positions);
+        assert_vec_close(lo, DVec3::new(0.052, 0.005, 0.05), 1.0);
+        assert_vec_close(hi, DVec3::new(1.04 - 0.052, 0.005, 0.95), 1.0);
+    }
+
+    #[test]
+    fn cylinder_counts_volume_extents() {
+        let base = DVec3::new(0.1, -0.2, 0.3);
+        let (r, hgt, h) = (1.0, 2.0, 0.2);
+        let shape = Shape::Cylinder {
+            base_centre: base,
+            radius: r,
+            height: hgt,
+        };
+        let bp = generate(&shape, h);
+        // n = round(2 / 0.2) = 10 columns straddling the axis at +-0.1, +-0.3, ..., +-0.9;
+        // kept where c_i^2 + c_j^2 <= 0.9^2 + 0.1^2; nz = 10 layers.
+        let c: Vec<f64> = (0..10).map(|i| -0.9 + 0.2 * i as f64).collect();
+        let disc = c
+            .iter()
+            .flat_map(|x| c.iter().map(move |y| x * x + y * y))
+            .filter(|r2| *r2 <= 0.82 + 1e-12)
+            .count();
+        assert_eq!(bp.positions.len(), disc * 10);
+        assert!(close(bp.volume * bp.positions.len() as f64, volume(&shape)));
+        let s = lattice_steps(&shape, h);
+        assert!(close(s.x, 0.2));
+        let (lo, hi) = bounds(&bp.positions);
+        assert_vec_close(lo, base + DVec3::new(-r, -r, 0.0) + 0.5 * s, 1.0);
+        assert_vec_close(hi, base + DVec3::new(r, r, hgt) - 0.5 * s, 1.0);
+        assert!(bp.positions.iter().all(|&p| contains(&shape, p)));
+        assert!(estimated_count(&shape, h) >= bp.positions.len() as f64);
+    }
+
+    #[test]
+    fn thin_cylinder_gives_axis_line() {
+        let shape = Shape::Cylinder {
+            base_centre: DVec3::ZERO,
+            radius: 0.01,
+            height: 0.01,
+        };
+        let bp = generate(&shape, 1.0);
+        assert_eq!(bp.positions, vec![DVec3::new(0.0, 0.0, 0.005)]);
+        assert!(close(bp.volume, volume(&shape)));
+    }
+
+    #[test]
+    fn sphere_counts_volume() {
+        let c = DVec3::new(1.0, 2.0, 3.0);
+        let shape = Shape::Sphere {
+            centre: c,
+            radius: 1.0,
+        };
+        let h = 0.25;
+        let bp = generate(&shape, h);
+        let count = (-4i64..=4)
+            .flat_map(|i| (-4i64..=4).flat_map(move |j| (-4i64..=4).map(move |k| (i, j, k))))
+            .filter(|&(i, j, k)| ((i * i + j * j + k * k) as f64).sqrt() * h <= 1.0 - h / 2.0)
+            .count();
+        assert_eq!(bp.positions.len(), count);
+        assert!(close(bp.volume * bp.positions.len() as f64, volume(&shape)));
+        let (lo, hi) = bounds(&bp.positions);
+        // R - h/2 = 0.875 is not a multiple of h: the outermost centres are at 3h = 0.75.
+        assert_vec_close(lo, c - 0.75, 1.0);
+        assert_vec_close(hi, c + 0.75, 1.0);
+        assert!(bp.positions.iter().all(|&p| contains(&shape, p)));
+    }
+
+    #[test]
+    fn sphere_commensurate_extent() {
+        let shape = Shape::Sphere {
+            centre: DVec3::ZERO,
+            radius: 1.0,
+        };
+        let bp = generate(&shape, 0.4);
+        let (lo, hi) = bounds(&bp.positions);
+        assert_vec_close(hi, DVec3::splat(0.8), 1.0);
+        assert_vec_close(lo, DVec3::splat(-0.8), 1.0);
+    }
+
+    #[test]
+    fn sphere_too_coarse_is_empty() {
+        let shape = Shape::Sphere {
+            centre: DVec3::ZERO,
+            radius: 0.1,
+        };
+        assert_eq!(generate(&shape, 0.2).positions.len(), 1);
+        let bp = generate(&shape, 0.21);
+        assert!(bp.positions.is_empty());
+        assert_eq!(bp.volume, 0.0);
+    }
+
+    #[test]
+    fn contains_is_strict() {
+        let b = Shape::Box {
+            min: DVec3::ZERO,
+            max: DVec3::ONE,
+        };
+        assert!(contains(&b, DVec3::splat(0.5)));
+        assert!(!contains(&b, DVec3::new(1.0, 0.5, 0.5)));
+        assert!(!contains(&b, DVec3::new(0.0, 0.5, 0.5)));
+        let c = Shape::Cylinder {
+            base_centre: DVec3::ZERO,
+            radius: 1.0,
+            height: 1.0,
+        };
+        assert!(contains(&c, DVec3::new(0.0, 0.99, 0.5)));
+        assert!(!contains(&c, DVec3::new(0.0, 1.0, 0.5)));
+        assert!(!contains(&c, DVec3::new(0.0, 0.0, 1.0)));
+        let s = Shape::Sphere {
+            centre: DVec3::ZERO,
+            radius: 1.0,
+        };
+        assert!(contains(&s, DVec3::new(0.0, 0.0, 0.999)));
+        assert!(!contains(&s, DVec3::new(0.0, 0.0, 1.0)));
+    }
+
+    /// Print the Taylor-bar counts (`cargo test -- --nocapture taylor_bar_counts`).
+    #[test]
+    fn taylor_bar_counts() {
+        let shape = Shape::Cylinder {
+            base_centre: DVec3::ZERO,
+            radius: 0.00391,
+            height: 0.02346,
+        };
+        for k in 0..=20 {
+            let h = (0.300 + 0.005 * k as f64) * 1e-3;
+            let bp = generate(&shape, h);
+            let s = lattice_steps(&shape, h);
+            println!(
+                "h = {:.3} mm  N = {:6}  h_xy = {:.4} mm  dz = {:.4} mm",
+                h * 1e3,
+                bp.positions.len(),
+                s.x * 1e3,
+                s.z * 1e3
+            );
+            assert!(!bp.positions.is_empty());
+        }
+    }
+}

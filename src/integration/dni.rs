@@ -1,0 +1,22 @@
+//! Direct nodal integration (DNI): the strain and the internal force are evaluated with the
+//! direct shape-function gradient at the node itself (Beissel & Belytschko 1996; seed
+//! §"Nodal integration"). Cheap, but it under-integrates: oscillatory zero-energy modes are
+//! not controlled.
+
+use glam::DVec3;
+
+use crate::kernel::Kernel;
+use crate::shape::{self, SingularMoment};
+
+/// `grad Psi_I(x_L)` for the nodes `row` of node `L` at `x_node`, written to `gradients`;
+/// `values` is scratch of the row's length.
+pub fn node_gradients(
+    x_node: DVec3,
+    row: &[u32],
+    positions: &[DVec3],
+    kernel: &Kernel,
+    values: &mut [f64],
+    gradients: &mut [DVec3],
+) -> Result<(), SingularMoment> {
+    shape::values_and_gradients(x_node, row, positions, kernel, values, gradients)
+}

@@ -1,0 +1,50 @@
+//! Stabilised non-conforming nodal integration (SNNI; Chen et al. 2001, 2013; seed eq. 55):
+//! the gradient at node `L` is the average over a nodal cell `Omega_L`, turned into a
+//! surface integral by the divergence theorem,
+//!
+//! ```text
+//! grad~Psi_I(x_L) = 1/V_L int_{dOmega_L} Psi_I n dA  ≈  1/V_L sum_faces Psi_I(x_f) n_f A_f .
+//! ```
+//!
+//! The cell is an axis-aligned cube of the node's current volume `V_L` (edge
+//! `s = V_L^(1/3)`) centred on the node, with one quadrature point at the centre of each
+//! face: `d_k Psi_I ≈ [Psi_I(x_L + s/2 e_k) - Psi_I(x_L - s/2 e_k)] / s`, a central difference
+//! of shape-function values across the cell. No shape-function derivative is needed.
+//! The cells of neighbouring nodes do not tile the body exactly (hence "non-conforming").
+
+use glam::DVec3;
+
+use crate::kernel::Kernel;
+use crate::shape::{self, SingularMoment};
+
+/// Search radius covering all six face points: `a + s_max / 2`.
+pub fn search_radius(kernel_radius: f64, max_cell: f64) -> f64 {
+    kernel_radius + 0.5 * max_cell
+}
+
+/// Smoothed gradients `grad~Psi_I(x_L)` for the nodes `row` of node `L` at `x_node` with
+/// current volume `volume`, written to `gradients`; `values` is scratch of the row's
+/// length.
+pub fn node_gradients(
+    x_node: DVec3,
+    volume: f64,
+    row: &[u32],
+    positions: &[DVec3],
+    kernel: &Kernel,
+    values: &mut [f64],
+    gradients: &mut [DVec3],
+) -> Result<(), SingularMoment> {
+    let s = volume.cbrt();
+    gradients.fill(DVec3::ZERO);
+    for axis in [DVec3::X, DVec3::Y, DVec3::Z] {
+        for sign in [1.0, -1.0] {
+            let face = x_node + axis * (0.5 * s * sign);
+            shape::values(face, row, positions, kernel, values)?;
+            let weight = axis * (sign / s);
+            for (g, v) in gradients.iter_mut().zip(values.iter()) {
+                *g += weight * *v;
+            }
+        }
+    }
+    Ok(())
+}

@@ -1,0 +1,174 @@
+//! B-spline kernel functions (windows) `phi_a(x - x_I)` of the RK approximation, with
+//! spherical support of radius `a` (DESIGN.md §2.3; Chen et al. 1996, Liu et al. 1995).
+//!
+//! Both kernels are written in the normalised distance `z = |x - x_I| / a`, scaled so that
+//! `phi(0) = 1`. The constant factor is irrelevant to the RK shape functions (it cancels
+//! against the moment matrix inverse) and keeps the moment matrix entries of order one.
+
+use glam::DVec3;
+
+use crate::scenario::KernelKind;
+
+/// A kernel with spherical support of radius `radius`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Kernel {
+    /// Which B-spline.
+    pub kind: KernelKind,
+    /// Support radius `a` (m).
+    pub radius: f64,
+}
+
+/// Kernel value and gradient with respect to the evaluation point `x` at one pair.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct KernelSample {
+    /// `phi_a(x - x_I)`.
+    pub value: f64,
+    /// `d phi_a(x - x_I) / d x`.
+    pub gradient: DVec3,
+}
+
+impl Kernel {
+    /// Kernel of `kind` with support radius `radius`.
+    pub fn new(kind: KernelKind, radius: f64) -> Self {
+        Self { kind, radius }
+    }
+
+    /// Value `w(z)` and derivative `dw/dz` of the normalised profile at `z >= 0`.
+    ///
+    /// Cubic B-spline (Liu et al. 1995, eq. 2.13, scaled by 3/2):
+    /// `w = 1 - 6z^2 + 6z^3` on `[0, 1/2]`, `2 (1 - z)^3` on `[1/2, 1]`.
+    ///
+    /// Quartic B-spline (the fifth-order B-spline `M5` on knots `0, ±0.2, ±0.6, ±1`, in
+    /// `q = 2.5 z`; Schoenberg 1946, as used for RK kernels by Chen et al. 1996), scaled by
+    /// `1 / 14.375` so that `w(0) = 1`:
+    /// `(2.5 - q)^4 - 5 (1.5 - q)^4 + 10 (0.5 - q)^4` on `[0, 0.5)`,
+    /// `(2.5 - q)^4 - 5 (1.5 - q)^4` on `[0.5, 1.5)`, `(2.5 - q)^4` on `[1.5, 2.5)`.
+    #[inline]
+    pub fn profile(kind: KernelKind, z: f64) -> (f64, f64) {
+        if z >= 1.0 {
+            return (0.0, 0.0);
+        }
+        match kind {
+            KernelKind::CubicBSpline => {
+                if z <= 0.5 {
+                    (
+                        1.0 - 6.0 * z * z + 6.0 * z * z * z,
+                        -12.0 * z + 18.0 * z * z,
+                    )
+                } else {
+                    let t = 1.0 - z;
+                    (2.0 * t * t * t, -6.0 * t * t)
+                }
+            }
+            KernelKind::QuarticBSpline => {
+                const SCALE: f64 = 1.0 / 14.375;
+                let q = 2.5 * z;
+                let t2 = 2.5 - q;
+                let mut w = t2 * t2 * t2 * t2;
+                let mut dw = -4.0 * t2 * t2 * t2;
+                if q < 1.5 {
+                    let t1 = 1.5 - q;
+                    w -= 5.0 * t1 * t1 * t1 * t1;
+                    dw += 20.0 * t1 * t1 * t1;
+                }
+                if q < 0.5 {
+                    let t0 = 0.5 - q;
+                    w += 10.0 * t0 * t0 * t0 * t0;
+                    dw -= 40.0 * t0 * t0 * t0;
+                }
+                (SCALE * w, SCALE * 2.5 * dw)
+            }
+        }
+    }
+
+    /// Kernel value only, for the separation `r = x - x_I`.
+    #[inline]
+    pub fn value(&self, r: DVec3) -> f64 {
+        Self::profile(self.kind, r.length() / self.radius).0
+    }
+
+    /// Kernel value and gradient with respect to `x` for the separation `r = x - x_I`.
+    #[inline]
+    pub fn sample(&self, r: DVec3) -> KernelSample {
+        let d = r.length();
+        let z = d / self.radius;
+        let (w, dw) = Self::profile(self.kind, z);
+        let gradient = if d > 0.0 {
+            r * (dw / (self.radius * d))
+        } else {
+            DVec3::ZERO
+        };
+        KernelSample { value: w, gradient }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The profiles are continuous with continuous first derivative at the knots and vanish
+    /// with zero slope at the support edge (B-spline smoothness, C2 for both).
+    #[test]
+    fn profiles_are_smooth_at_knots() {
+        for kind in [KernelKind::CubicBSpline, KernelKind::QuarticBSpline] {
+            let knots: &[f64] = match kind {
+                KernelKind::CubicBSpline => &[0.5],
+                KernelKind::QuarticBSpline => &[0.2, 0.6],
+            };
+            for &k in knots {
+                let (a, da) = Kernel::profile(kind, k - 1e-9);
+                let (b, db) = Kernel::profile(kind, k + 1e-9);
+                assert!(
+                    (a - b).abs() < 1e-7 && (da - db).abs() < 1e-6,
+                    "{kind:?} at {k}"
+                );
+            }
+            let (w, dw) = Kernel::profile(kind, 1.0 - 1e-9);
+            assert!(w.abs() < 1e-12 && dw.abs() < 1e-6);
+            assert!((Kernel::profile(kind, 0.0).0 - 1.0).abs() < 1e-14);
+            assert_eq!(Kernel::profile(kind, 0.0).1, 0.0);
+        }
+    }
+
+    /// The analytic derivative matches a central finite difference of the value.
+    #[test]
+    fn derivative_matches_finite_difference() {
+        for kind in [KernelKind::CubicBSpline, KernelKind::QuarticBSpline] {
+            for i in 1..100 {
+                let z = i as f64 / 100.0 + 0.003;
+                let h = 1e-6;
+                let fd =
+                    (Kernel::profile(kind, z + h).0 - Kernel::profile(kind, z - h).0) / (2.0 * h);
+                assert!(
+                    (fd - Kernel::profile(kind, z).1).abs() < 1e-7,
+                    "{kind:?} z={z}"
+                );
+            }
+        }
+    }
+
+    /// The 3-D kernel integrates to a positive constant independent of `a` up to `a^3`:
+    /// `int phi_a dV = a^3 * int w(z) 4 pi z^2 dz` (a check of the radial scaling).
+    #[test]
+    fn kernel_volume_scales_with_radius_cubed() {
+        for kind in [KernelKind::CubicBSpline, KernelKind::QuarticBSpline] {
+            let radial = |a: f64| {
+                let n = 20000;
+                (0..n)
+                    .map(|i| {
+                        let r = (i as f64 + 0.5) / n as f64 * a;
+                        Kernel::new(kind, a).value(DVec3::new(r, 0.0, 0.0))
+                            * 4.0
+                            * std::f64::consts::PI
+                            * r
+                            * r
+                            * a
+                            / n as f64
+                    })
+                    .sum::<f64>()
+            };
+            let (v1, v2) = (radial(1.0), radial(2.0));
+            assert!((v2 / v1 - 8.0).abs() < 1e-6);
+        }
+    }
+}

@@ -1,0 +1,11 @@
+pub mod geometry;
+pub mod integration;
+pub mod kernel;
+pub mod material;
+pub mod metrics;
+pub mod neighbours;
+pub mod particles;
+pub mod run;
+pub mod scenario;
+pub mod shape;
+pub mod solver;

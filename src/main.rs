@@ -1,0 +1,132 @@
+//! `slrkpm`: run or check an SL-RKPM scenario.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use anyhow::Context;
+use clap::{Parser, Subcommand};
+
+use slrkpm::run::{run, RunError, RunOptions};
+use slrkpm::scenario;
+use slrkpm::solver::Simulation;
+
+/// Explicit semi-Lagrangian RKPM for impact and penetration of solids.
+#[derive(Parser, Debug)]
+#[command(version, about)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+enum Command {
+    /// Run a scenario to its end time; write summary.json and history.csv.
+    Run {
+        /// Scenario file (RON).
+        file: PathBuf,
+        /// Output directory [default: out/<scenario name>].
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Override a scalar of the scenario, e.g. `--set bodies[bar].velocity.z=-300`
+        /// (repeatable; see the README for the path syntax).
+        #[arg(long = "set", value_name = "PATH=VALUE")]
+        overrides: Vec<String>,
+        /// Rayon threads [default: all cores].
+        #[arg(long)]
+        threads: Option<usize>,
+        /// No progress bar.
+        #[arg(long)]
+        quiet: bool,
+    },
+    /// Validate a scenario and print what a run would cost, without running it.
+    Check {
+        /// Scenario file (RON).
+        file: PathBuf,
+        /// Override a scalar of the scenario (repeatable).
+        #[arg(long = "set", value_name = "PATH=VALUE")]
+        overrides: Vec<String>,
+    },
+}
+
+fn main() -> ExitCode {
+    match real_main() {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+fn real_main() -> anyhow::Result<()> {
+    let cli = Cli::parse();
+    match cli.command {
+        Command::Run {
+            file,
+            out,
+            overrides,
+            threads,
+            quiet,
+        } => {
+            let scenario = scenario::load(&file, &overrides)?;
+            if let Some(n) = threads {
+                rayon::ThreadPoolBuilder::new()
+                    .num_threads(n)
+                    .build_global()
+                    .context("cannot set up the thread pool")?;
+            }
+            let out = out.unwrap_or_else(|| PathBuf::from("out").join(&scenario.name));
+            let options = RunOptions {
+                out_dir: Some(out.clone()),
+                quiet,
+            };
+            match run(&scenario, &options) {
+                Ok(result) => {
+                    let s = &result.summary;
+                    println!(
+                        "{}: {} nodes, {} steps to t = {:.3e} s in {:.1} s ({:.3e} node-steps/s on {} threads)",
+                        s.scenario, s.nodes, s.steps, s.simulated_time, s.wall_seconds,
+                        s.node_steps_per_second, s.threads
+                    );
+                    for (body, m) in &s.metrics {
+                        println!(
+                            "  {body}: height {:.4} cm, impact-face radius {:.4} cm",
+                            m.height_cm, m.radius_cm
+                        );
+                    }
+                    println!(
+                        "  energy balance error {:.3} % of initial kinetic (wall took {:.1} %)",
+                        100.0 * s.energy.relative_error,
+                        100.0 * s.energy.wall_share
+                    );
+                    println!("  wrote {}", out.display());
+                    Ok(())
+                }
+                Err(e @ RunError::Step { .. }) => {
+                    Err(anyhow::anyhow!("{e} (summary so far in {})", out.display()))
+                }
+                Err(e) => Err(e.into()),
+            }
+        }
+        Command::Check { file, overrides } => {
+            let scenario = scenario::load(&file, &overrides)?;
+            let sim = Simulation::new(&scenario);
+            println!("{}: valid", file.display());
+            for body in &sim.bodies {
+                println!("  body '{}': {} nodes", body.name, body.nodes.len());
+            }
+            let steps = (scenario.end_time / sim.dt).ceil();
+            println!("  nodes: {}", sim.nodes());
+            println!("  first time step: {:.4e} s", sim.dt);
+            println!(
+                "  steps to end time {:.4e} s: about {steps:.0}",
+                scenario.end_time
+            );
+            println!(
+                "  estimated memory: {:.1} MiB",
+                sim.estimated_memory_bytes() as f64 / (1u64 << 20) as f64
+            );
+            Ok(())
+        }
+    }
+}

@@ -1,0 +1,55 @@
+//! Scenario metrics: the Taylor-bar final height and impact-face radius (DESIGN.md §3).
+
+use glam::DVec2;
+use serde::Serialize;
+
+use crate::particles::{Body, Particles};
+use crate::scenario::Shape;
+
+/// Height and impact-face radius of a cylindrical body (a Taylor bar), in metres.
+///
+/// Particle centres sit half a spacing inside the geometry, so the reported extents add half
+/// a spacing on each side; the initial values then equal the cylinder's height and radius.
+/// The raw particle-centre values are given too.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
+pub struct CylinderMetrics {
+    /// `z_max - z_min + s_z` over all nodes (`s` the lattice steps).
+    pub height: f64,
+    /// Impact-face radius: a quarter of the x and y extents of the face nodes' centres, each
+    /// plus one lattice step, `((x_max - x_min + s_x) + (y_max - y_min + s_y)) / 4`.
+    pub radius: f64,
+    /// `z_max - z_min` of node centres.
+    pub height_centres: f64,
+    /// The same from the centres alone, `((x_max - x_min) + (y_max - y_min)) / 4`.
+    pub radius_centres: f64,
+}
+
+/// Metrics of body `body` if its shape is a cylinder (axis along +z). The impact face is
+/// the layer of nodes within half a lattice step of the lowest node.
+pub fn cylinder_metrics(particles: &Particles, body: &Body) -> Option<CylinderMetrics> {
+    if !matches!(body.shape, Shape::Cylinder { .. }) {
+        return None;
+    }
+    let x = &particles.position[body.nodes.clone()];
+    let (z_min, z_max) = x
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), p| {
+            (lo.min(p.z), hi.max(p.z))
+        });
+    let s = body.lattice_steps;
+    let (lo, hi) = x
+        .iter()
+        .filter(|p| p.z <= z_min + 0.5 * s.z)
+        .fold((DVec2::INFINITY, DVec2::NEG_INFINITY), |(lo, hi), p| {
+            (lo.min(p.truncate()), hi.max(p.truncate()))
+        });
+    let extent = hi - lo;
+    let radius_centres = 0.25 * (extent.x + extent.y);
+    let height_centres = z_max - z_min;
+    Some(CylinderMetrics {
+        height: height_centres + s.z,
+        radius: radius_centres + 0.25 * (s.x + s.y),
+        height_centres,
+        radius_centres,
+    })
+}

@@ -1,0 +1,247 @@
+//! Fixed-radius neighbour search in the current configuration, stored as CSR lists
+//! (DESIGN.md §2.2).
+//!
+//! Row `i` of a [`NeighbourList`] holds every node `j` of the same group (body) with
+//! `|x_j - x_i| < radius` of that group, `i` itself included. The k-d tree search
+//! ([`NeighbourList::build`], kiddo) is what the solver uses; [`NeighbourList::build_brute_force`]
+//! is its slow, obvious twin for tests.
+//!
+//! Rows are not sorted: their order is whatever the tree yields, which is deterministic for
+//! a given configuration (the same tree is built from the same points), so sums over rows
+//! are reproducible whatever the number of threads.
+
+use std::ops::Range;
+
+use glam::DVec3;
+use kiddo::{ImmutableKdTree, SquaredEuclidean};
+use rayon::prelude::*;
+
+/// Compressed sparse row neighbour lists: the neighbours of node `i` are
+/// `indices[offsets[i]..offsets[i + 1]]`. Per-pair data (shape-function gradients) is
+/// stored in arrays aligned with `indices`.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct NeighbourList {
+    /// Row starts; `offsets.len() == nodes + 1`.
+    pub offsets: Vec<usize>,
+    /// Neighbour node indices (global), row after row.
+    pub indices: Vec<u32>,
+}
+
+/// One group of nodes searched among themselves: a body's index range and its search
+/// radius.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SearchGroup {
+    /// Global node indices of the group.
+    pub nodes: Range<usize>,
+    /// Search radius (m): pairs closer than this are neighbours.
+    pub radius: f64,
+}
+
+/// Rows handled by one parallel task when building lists.
+const ROWS_PER_TASK: usize = 512;
+
+impl NeighbourList {
+    /// Number of rows (nodes).
+    pub fn nodes(&self) -> usize {
+        self.offsets.len().saturating_sub(1)
+    }
+
+    /// Total number of stored pairs.
+    pub fn pairs(&self) -> usize {
+        self.indices.len()
+    }
+
+    /// Neighbours of node `i`.
+    #[inline]
+    pub fn row(&self, i: usize) -> &[u32] {
+        &self.indices[self.offsets[i]..self.offsets[i + 1]]
+    }
+
+    /// Range of node `i`'s row in `indices` (and in every array aligned with it).
+    #[inline]
+    pub fn row_range(&self, i: usize) -> Range<usize> {
+        self.offsets[i]..self.offsets[i + 1]
+    }
+
+    /// Rebuild the lists with a k-d tree (kiddo) per group, in parallel over rows.
+    /// `points` holds all nodes; nodes outside every group get empty rows.
+    pub fn build(&mut self, points: &[DVec3], groups: &[SearchGroup]) {
+        let mut chunks: Vec<(usize, Vec<u32>, Vec<u32>)> = Vec::new();
+        for group in groups {
+            let local: Vec<[f64; 3]> = points[group.nodes.clone()]
+                .iter()
+                .map(|p| p.to_array())
+                .collect();
+            if local.is_empty() {
+                continue;
+            }
+            let tree: ImmutableKdTree<f64, 3> = ImmutableKdTree::new_from_slice(&local)
+                .expect("a non-empty slice of finite points builds a tree");
+            let r2 = group.radius * group.radius;
+            let base = group.nodes.start;
+            let group_chunks: Vec<(usize, Vec<u32>, Vec<u32>)> = local
+                .par_chunks(ROWS_PER_TASK)
+                .enumerate()
+                .map(|(c, rows)| {
+                    let mut counts = Vec::with_capacity(rows.len());
+                    let mut found = Vec::with_capacity(rows.len() * 128);
+                    for p in rows {
+                        let before = found.len();
+                        tree.query(p)
+                            .within::<SquaredEuclidean<f64>>(r2)
+                            .exclusive_boundaries()
+                            .unsorted()
+                            .visit(|hit| found.push(base as u32 + hit.item));
+                        counts.push((found.len() - before) as u32);
+                    }
+                    (base + c * ROWS_PER_TASK, counts, found)
+                })
+                .collect();
+            chunks.extend(group_chunks);
+        }
+        self.assemble(points.len(), chunks);
+    }
+
+    /// The brute-force twin of [`NeighbourList::build`]: every pair of each group is tested.
+    /// Rows are sorted by index.
+    pub fn build_brute_force(&mut self, points: &[DVec3], groups: &[SearchGroup]) {
+        let mut chunks = Vec::new();
+        for group in groups {
+            let r2 = group.radius * group.radius;
+            let mut counts = Vec::new();
+            let mut found = Vec::new();
+            for i in group.nodes.clone() {
+                let before = found.len();
+                for j in group.nodes.clone() {
+                    if points[i].distance_squared(points[j]) < r2 {
+                        found.push(j as u32);
+                    }
+                }
+                counts.push((found.len() - before) as u32);
+            }
+            chunks.push((group.nodes.start, counts, found));
+        }
+        self.assemble(points.len(), chunks);
+    }
+
+    /// Lay out per-chunk results `(first row, row counts, indices)` as CSR.
+    fn assemble(&mut self, nodes: usize, mut chunks: Vec<(usize, Vec<u32>, Vec<u32>)>) {
+        chunks.sort_by_key(|c| c.0);
+        let mut counts = vec![0u32; nodes];
+        for (first, c, _) in &chunks {
+            counts[*first..*first + c.len()].copy_from_slice(c);
+        }
+        self.offsets.clear();
+        self.offsets.reserve(nodes + 1);
+        self.offsets.push(0);
+        let mut total = 0usize;
+        for c in &counts {
+            total += *c as usize;
+            self.offsets.push(total);
+        }
+        self.indices.clear();
+        self.indices.reserve(total);
+        // Chunks are sorted by first row and cover disjoint, increasing row ranges, so
+        // appending them in order lays rows out in node order; rows of nodes in no group
+        // are empty and contribute nothing.
+        for (_, _, found) in chunks {
+            self.indices.extend_from_slice(&found);
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn lcg(seed: &mut u64) -> f64 {
+        *seed = seed
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        (*seed >> 11) as f64 / (1u64 << 53) as f64
+    }
+
+    fn sorted_rows(list: &NeighbourList) -> Vec<Vec<u32>> {
+        (0..list.nodes())
+            .map(|i| {
+                let mut r = list.row(i).to_vec();
+                r.sort_unstable();
+                r
+            })
+            .collect()
+    }
+
+    /// The k-d tree lists equal the brute-force lists on random clouds in two groups,
+    /// including pairs placed at 0.999 and 1.001 of the radius (just inside / just outside).
+    #[test]
+    fn kdtree_agrees_with_brute_force() {
+        let mut seed = 7;
+        let mut points: Vec<DVec3> = (0..1500)
+            .map(|_| DVec3::new(lcg(&mut seed), lcg(&mut seed), lcg(&mut seed)))
+            .collect();
+        let radius = 0.12;
+        for k in 0..50 {
+            let p = points[k];
+            let dir = DVec3::new(
+                lcg(&mut seed) - 0.5,
+                lcg(&mut seed) - 0.5,
+                lcg(&mut seed) - 0.5,
+            )
+            .normalize();
+            points.push(p + dir * (0.999 * radius));
+            points.push(p + dir * (1.001 * radius));
+        }
+        let groups = [
+            SearchGroup {
+                nodes: 0..1000,
+                radius,
+            },
+            SearchGroup {
+                nodes: 1000..points.len(),
+                radius: 0.8 * radius,
+            },
+        ];
+        let (mut fast, mut slow) = (NeighbourList::default(), NeighbourList::default());
+        fast.build(&points, &groups);
+        slow.build_brute_force(&points, &groups);
+        assert_eq!(fast.offsets, slow.offsets);
+        assert_eq!(sorted_rows(&fast), sorted_rows(&slow));
+        // The 0.999 pair is found, the 1.001 pair is not (for pairs within group 0).
+        for k in 0..50 {
+            let inside = 1500 + 2 * k;
+            if inside < 1000 {
+                continue;
+            }
+            let row = fast.row(inside);
+            assert!(row.iter().all(|&j| (j as usize) >= 1000));
+        }
+        assert!(fast.row(0).contains(&0));
+    }
+
+    /// Points exactly at 0.999 and 1.001 of the radius from one centre: only the inner one
+    /// is a neighbour, by both searches.
+    #[test]
+    fn radius_edge_is_exclusive() {
+        let r = 0.5;
+        let mut points = vec![DVec3::ZERO];
+        for d in [DVec3::X, DVec3::Y, DVec3::new(1.0, 1.0, 1.0).normalize()] {
+            points.push(d * 0.999 * r);
+            points.push(-d * 1.001 * r);
+        }
+        let groups = [SearchGroup {
+            nodes: 0..points.len(),
+            radius: r,
+        }];
+        for brute in [false, true] {
+            let mut list = NeighbourList::default();
+            if brute {
+                list.build_brute_force(&points, &groups);
+            } else {
+                list.build(&points, &groups);
+            }
+            let mut row = list.row(0).to_vec();
+            row.sort_unstable();
+            assert_eq!(row, vec![0, 1, 3, 5], "brute force: {brute}");
+        }
+    }
+}

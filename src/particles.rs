@@ -1,0 +1,88 @@
+//! Particle (node) state as struct-of-arrays, and bodies as index ranges into it
+//! (DESIGN.md §2). Units are SI.
+
+use std::ops::Range;
+
+use glam::{DMat3, DVec3};
+
+use crate::kernel::Kernel;
+use crate::material::J2Material;
+use crate::scenario::Shape;
+
+/// The state of every node of every body. Body `b` owns the index range
+/// `bodies[b].nodes`; all vectors have one entry per node.
+#[derive(Clone, Debug, Default)]
+pub struct Particles {
+    /// Current position `x_I` (m).
+    pub position: Vec<DVec3>,
+    /// Velocity coefficient `v_I` at the last half step (m/s).
+    pub velocity: Vec<DVec3>,
+    /// Velocity coefficient at the half step before (m/s), for full-step kinetic energy.
+    pub previous_velocity: Vec<DVec3>,
+    /// Lumped mass `m_I = rho_0 V_I^0` (kg), constant.
+    pub mass: Vec<f64>,
+    /// Current nodal volume `V_I` (m^3), updated from `tr D`.
+    pub volume: Vec<f64>,
+    /// Cauchy stress (Pa), symmetric.
+    pub stress: Vec<DMat3>,
+    /// Equivalent plastic strain (-).
+    pub eps_p: Vec<f64>,
+    /// Plastic work done so far at the node (J).
+    pub plastic_work: Vec<f64>,
+    /// Index of the owning body.
+    pub body: Vec<u32>,
+}
+
+impl Particles {
+    /// Number of nodes.
+    pub fn len(&self) -> usize {
+        self.position.len()
+    }
+
+    /// Whether there are no nodes.
+    pub fn is_empty(&self) -> bool {
+        self.position.is_empty()
+    }
+
+    /// Append a body's nodes, all at rest in the stress-free state with velocity `velocity`.
+    pub fn push_nodes(
+        &mut self,
+        positions: &[DVec3],
+        volume: f64,
+        density: f64,
+        velocity: DVec3,
+        body: u32,
+    ) {
+        let n = positions.len();
+        self.position.extend_from_slice(positions);
+        self.velocity.extend(std::iter::repeat_n(velocity, n));
+        self.previous_velocity
+            .extend(std::iter::repeat_n(velocity, n));
+        self.mass.extend(std::iter::repeat_n(density * volume, n));
+        self.volume.extend(std::iter::repeat_n(volume, n));
+        self.stress.extend(std::iter::repeat_n(DMat3::ZERO, n));
+        self.eps_p.extend(std::iter::repeat_n(0.0, n));
+        self.plastic_work.extend(std::iter::repeat_n(0.0, n));
+        self.body.extend(std::iter::repeat_n(body, n));
+    }
+}
+
+/// One body: a named range of nodes with its material and discretisation.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Body {
+    /// Name from the scenario.
+    pub name: String,
+    /// Global node indices.
+    pub nodes: Range<usize>,
+    /// Material.
+    pub material: J2Material,
+    /// Nominal particle spacing `h` (m).
+    pub spacing: f64,
+    /// Kernel with support radius `a = support * h`.
+    pub kernel: Kernel,
+    /// Initial geometry.
+    pub shape: Shape,
+    /// Lattice steps `(s_x, s_y, s_z)` the particles were generated with: each node stands
+    /// for a cell of that size.
+    pub lattice_steps: DVec3,
+}

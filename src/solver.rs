@@ -1,0 +1,562 @@
+//! The explicit time loop: `Simulation::step()` runs the stages of DESIGN.md §2 in order,
+//! each one a named method bracketed by a stage timer.
+//!
+//! Time integration is the explicit central-difference (leap-frog) scheme with lumped
+//! masses (Belytschko, Liu & Moran, *Nonlinear Finite Elements*, §6.2.1): velocities live
+//! at half steps, `x^{n+1} = x^n + dt^{n+1/2} v^{n+1/2}`,
+//! `v^{n+1/2} = v^{n-1/2} + (dt^{n-1/2} + dt^{n+1/2})/2 · f^n / m`. The step size is
+//! recomputed every step from the current wave speed.
+//!
+//! Bodies are approximated independently: each body's neighbour rows hold its own nodes
+//! only. Interaction between bodies (kernel contact) is a later stage; for now bodies meet
+//! only kinematic boundaries ([`RigidPlane`]).
+
+use std::time::Instant;
+
+use glam::{DMat3, DVec3};
+use rayon::prelude::*;
+
+use crate::geometry;
+use crate::integration::{self, ShapeFailure};
+use crate::kernel::Kernel;
+use crate::neighbours::{NeighbourList, SearchGroup};
+use crate::particles::{Body, Particles};
+use crate::scenario::{Boundary, Discretisation, Scenario};
+
+/// The stages of one step, in the order they run (DESIGN.md §2).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Stage {
+    /// `x += dt v`.
+    Move,
+    /// Neighbour lists in the current configuration.
+    Neighbours,
+    /// RK shape functions and the nodal-integration gradient operator.
+    ShapeFunctions,
+    /// Velocity gradient, objective stress update, return map, volume update.
+    Stress,
+    /// Internal force `f_I = sum_L B_I(x_L)^T sigma_L V_L`.
+    InternalForce,
+    /// Stable time step from the current wave speed.
+    TimeStep,
+    /// Velocity update `v += dt f / m`.
+    UpdateVelocity,
+    /// Kinematic boundaries (rigid planes).
+    Boundaries,
+    /// Non-finite checks and energy bookkeeping.
+    Measure,
+}
+
+impl Stage {
+    /// All stages in order.
+    pub const ALL: [Stage; 9] = [
+        Stage::Move,
+        Stage::Neighbours,
+        Stage::ShapeFunctions,
+        Stage::Stress,
+        Stage::InternalForce,
+        Stage::TimeStep,
+        Stage::UpdateVelocity,
+        Stage::Boundaries,
+        Stage::Measure,
+    ];
+
+    /// Name used in `summary.json`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Stage::Move => "move",
+            Stage::Neighbours => "neighbours",
+            Stage::ShapeFunctions => "shape_functions",
+            Stage::Stress => "stress",
+            Stage::InternalForce => "internal_force",
+            Stage::TimeStep => "time_step",
+            Stage::UpdateVelocity => "update_velocity",
+            Stage::Boundaries => "boundaries",
+            Stage::Measure => "measure",
+        }
+    }
+}
+
+/// Accumulated wall time per stage (s).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct StageTimes {
+    seconds: [f64; Stage::ALL.len()],
+}
+
+impl StageTimes {
+    /// Seconds spent in `stage` so far.
+    pub fn get(&self, stage: Stage) -> f64 {
+        self.seconds[stage as usize]
+    }
+
+    /// `(name, seconds)` for every stage, in order.
+    pub fn named(&self) -> Vec<(&'static str, f64)> {
+        Stage::ALL
+            .iter()
+            .map(|s| (s.name(), self.get(*s)))
+            .collect()
+    }
+}
+
+/// Energy that left the bodies' kinetic and strain energy through other channels (J).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct EnergyLedger {
+    /// Kinetic energy removed by kinematic wall constraints.
+    pub wall: f64,
+}
+
+/// The energies at the current full step (J), each computed on its own.
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize)]
+pub struct Energies {
+    /// `sum 1/2 m |v^n|^2` with `v^n` the mean of the two half-step velocities.
+    pub kinetic: f64,
+    /// `sum V (p^2 / 2K + s:s / 4G)`.
+    pub elastic: f64,
+    /// Plastic work, `sum_steps sum V K(ep) dep`.
+    pub plastic: f64,
+    /// Work absorbed by wall constraints.
+    pub wall: f64,
+    /// `kinetic + elastic + plastic + wall`: constant for a conservative discretisation.
+    pub total: f64,
+}
+
+/// Why a step could not be completed.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum StepError {
+    /// A position, velocity or stress became NaN or infinite.
+    #[error(
+        "non-finite {field} at step {step} (t = {time:.6e} s) in body '{body}', particle {particle} \
+         (global node {node})"
+    )]
+    NonFinite {
+        /// `position`, `velocity` or `stress`.
+        field: &'static str,
+        /// Step number.
+        step: u64,
+        /// Simulated time (s).
+        time: f64,
+        /// Body name.
+        body: String,
+        /// Index within the body.
+        particle: usize,
+        /// Global node index.
+        node: usize,
+    },
+    /// Shape functions could not be built.
+    #[error("at step {step} in body '{body}', particle {particle} (global node {node}): {cause}")]
+    Shape {
+        /// Step number.
+        step: u64,
+        /// Body name.
+        body: String,
+        /// Index within the body.
+        particle: usize,
+        /// Global node index.
+        node: usize,
+        /// The failure.
+        cause: crate::shape::SingularMoment,
+    },
+}
+
+/// A simulation: particles, bodies, discretisation, boundaries, and the loop's state.
+#[derive(Debug)]
+pub struct Simulation {
+    /// Node state.
+    pub particles: Particles,
+    /// Bodies as ranges of nodes.
+    pub bodies: Vec<Body>,
+    /// Kernel, support and integration scheme.
+    pub discretisation: Discretisation,
+    /// Kinematic boundaries.
+    pub boundaries: Vec<Boundary>,
+    /// Courant number.
+    pub cfl: f64,
+    /// Current simulated time `t^n` (s).
+    pub time: f64,
+    /// Steps taken.
+    pub step: u64,
+    /// Step size `dt^{n+1/2}` used by the next move (s).
+    pub dt: f64,
+    /// Energy bookkeeping.
+    pub ledger: EnergyLedger,
+    /// Accumulated stage wall times.
+    pub stage_times: StageTimes,
+    /// Kinetic energy at t = 0 (J).
+    pub initial_kinetic: f64,
+    neighbours: NeighbourList,
+    gradients: Vec<DVec3>,
+    force: Vec<DVec3>,
+}
+
+impl Simulation {
+    /// Generate the particles of every body of a (validated) scenario and set up the loop.
+    pub fn new(scenario: &Scenario) -> Self {
+        let mut particles = Particles::default();
+        let mut bodies = Vec::with_capacity(scenario.bodies.len());
+        for (b, spec) in scenario.bodies.iter().enumerate() {
+            let generated = geometry::generate(&spec.shape, spec.spacing);
+            let start = particles.len();
+            particles.push_nodes(
+                &generated.positions,
+                generated.volume,
+                spec.material.density,
+                spec.velocity,
+                b as u32,
+            );
+            bodies.push(Body {
+                name: spec.name.clone(),
+                nodes: start..particles.len(),
+                material: spec.material,
+                spacing: spec.spacing,
+                kernel: Kernel::new(
+                    scenario.discretisation.kernel,
+                    scenario.discretisation.support * spec.spacing,
+                ),
+                shape: spec.shape,
+                lattice_steps: geometry::lattice_steps(&spec.shape, spec.spacing),
+            });
+        }
+        let boundaries = scenario
+            .boundaries
+            .iter()
+            .map(|b| match *b {
+                Boundary::RigidPlane { point, normal } => Boundary::RigidPlane {
+                    point,
+                    normal: normal.normalize(),
+                },
+            })
+            .collect();
+        let mut sim = Self {
+            particles,
+            bodies,
+            discretisation: scenario.discretisation,
+            boundaries,
+            cfl: scenario.cfl,
+            time: 0.0,
+            step: 0,
+            dt: 0.0,
+            ledger: EnergyLedger::default(),
+            stage_times: StageTimes::default(),
+            initial_kinetic: 0.0,
+            neighbours: NeighbourList::default(),
+            gradients: Vec::new(),
+            force: Vec::new(),
+        };
+        sim.dt = sim.stable_time_step();
+        sim.initial_kinetic = sim.energies().kinetic;
+        sim
+    }
+
+    /// Number of nodes.
+    pub fn nodes(&self) -> usize {
+        self.particles.len()
+    }
+
+    /// Neighbour pairs stored in the last rebuild.
+    pub fn neighbour_pairs(&self) -> usize {
+        self.neighbours.pairs()
+    }
+
+    /// Advance one step `t^n -> t^{n+1}`: one call per stage of DESIGN.md §2, each timed.
+    pub fn step(&mut self) -> Result<(), StepError> {
+        self.timed(Stage::Move, Self::move_nodes);
+        self.timed(Stage::Neighbours, Self::rebuild_neighbours);
+        self.timed(Stage::ShapeFunctions, Self::build_shape_functions)?;
+        self.timed(Stage::Stress, Self::update_stress);
+        self.timed(Stage::InternalForce, Self::internal_force);
+        let dt_previous = self.dt;
+        self.timed(Stage::TimeStep, |s| s.dt = s.stable_time_step());
+        self.timed(Stage::UpdateVelocity, |s| {
+            s.update_velocity(0.5 * (dt_previous + s.dt))
+        });
+        self.timed(Stage::Boundaries, Self::apply_boundaries);
+        self.timed(Stage::Measure, Self::check_finite)?;
+        Ok(())
+    }
+
+    fn timed<R>(&mut self, stage: Stage, f: impl FnOnce(&mut Self) -> R) -> R {
+        let start = Instant::now();
+        let r = f(self);
+        self.stage_times.seconds[stage as usize] += start.elapsed().as_secs_f64();
+        r
+    }
+
+    /// Stage 1: `x^{n+1} = x^n + dt v^{n+1/2}`.
+    fn move_nodes(&mut self) {
+        let dt = self.dt;
+        let p = &mut self.particles;
+        p.position
+            .par_iter_mut()
+            .zip(p.velocity.par_iter())
+            .for_each(|(x, v)| *x += *v * dt);
+        self.time += dt;
+        self.step += 1;
+    }
+
+    /// Stage 2: fixed-radius neighbour rows per body, with the radius the integration scheme
+    /// needs.
+    fn rebuild_neighbours(&mut self) {
+        let kind = self.discretisation.integration;
+        let groups: Vec<SearchGroup> = self
+            .bodies
+            .iter()
+            .map(|body| {
+                let max_volume = self.particles.volume[body.nodes.clone()]
+                    .iter()
+                    .fold(0.0f64, |a, &v| a.max(v));
+                SearchGroup {
+                    nodes: body.nodes.clone(),
+                    radius: integration::search_radius(kind, body, max_volume.cbrt()),
+                }
+            })
+            .collect();
+        self.neighbours.build(&self.particles.position, &groups);
+    }
+
+    /// Stage 3: semi-Lagrangian RK shape functions at the evaluation points of the nodal
+    /// integration, reduced to the gradient operator aligned with the neighbour rows.
+    fn build_shape_functions(&mut self) -> Result<(), StepError> {
+        integration::gradient_operator(
+            self.discretisation.integration,
+            &self.particles,
+            &self.bodies,
+            &self.neighbours,
+            &mut self.gradients,
+        )
+        .map_err(|ShapeFailure { node, cause }| {
+            let (body, particle) = self.locate(node);
+            StepError::Shape {
+                step: self.step,
+                body: body.to_string(),
+                particle,
+                node,
+                cause,
+            }
+        })
+    }
+
+    /// Stage 4: `L_L = sum_I v_I (x) grad^Psi_I(x_L)`, objective stress update with return map,
+    /// plastic work, and `V_L *= exp(dt tr D)` (DESIGN.md §2.5).
+    fn update_stress(&mut self) {
+        let dt = self.dt;
+        let p = &mut self.particles;
+        let velocity = &p.velocity;
+        let neighbours = &self.neighbours;
+        let gradients = &self.gradients;
+        let bodies = &self.bodies;
+        p.stress
+            .par_iter_mut()
+            .zip(p.eps_p.par_iter_mut())
+            .zip(p.volume.par_iter_mut())
+            .zip(p.plastic_work.par_iter_mut())
+            .zip(p.body.par_iter())
+            .enumerate()
+            .for_each(|(node, ((((stress, eps_p), volume), work), &body))| {
+                let mut l = DMat3::ZERO;
+                for (&j, g) in neighbours
+                    .row(node)
+                    .iter()
+                    .zip(&gradients[neighbours.row_range(node)])
+                {
+                    let v = velocity[j as usize];
+                    l += DMat3::from_cols(v * g.x, v * g.y, v * g.z);
+                }
+                let update = bodies[body as usize]
+                    .material
+                    .update_stress(stress, eps_p, l, dt);
+                let trace_d = l.x_axis.x + l.y_axis.y + l.z_axis.z;
+                *volume *= (dt * trace_d).exp();
+                *work += update.plastic_work_density * *volume;
+            });
+    }
+
+    /// Stage 5: `f_I = sum_L B_I(x_L)^T sigma_L V_L`, scattered from the rows of `L` into
+    /// per-task force arrays that are then summed.
+    fn internal_force(&mut self) {
+        let n = self.nodes();
+        let p = &self.particles;
+        let neighbours = &self.neighbours;
+        let gradients = &self.gradients;
+        let tasks = rayon::current_num_threads().max(1) * 2;
+        let chunk = n.div_ceil(tasks).max(1);
+        let starts: Vec<usize> = (0..n).step_by(chunk).collect();
+        let force = starts
+            .into_par_iter()
+            .map(|start| {
+                let mut f = vec![DVec3::ZERO; n];
+                for node in start..(start + chunk).min(n) {
+                    let sv = p.stress[node] * p.volume[node];
+                    for (&j, g) in neighbours
+                        .row(node)
+                        .iter()
+                        .zip(&gradients[neighbours.row_range(node)])
+                    {
+                        f[j as usize] += sv * *g;
+                    }
+                }
+                f
+            })
+            .reduce_with(|mut a, b| {
+                a.iter_mut().zip(&b).for_each(|(x, y)| *x += *y);
+                a
+            })
+            .unwrap_or_default();
+        self.force = force;
+    }
+
+    /// Stage 6: `dt = cfl * min_L (V_L^(1/3) / c_L)` with `c = sqrt((K + 4G/3) / rho)` at the
+    /// current density `rho = m / V` (DESIGN.md §2.9).
+    pub fn stable_time_step(&self) -> f64 {
+        let p = &self.particles;
+        let bodies = &self.bodies;
+        let min = (0..p.len())
+            .into_par_iter()
+            .map(|i| {
+                let body = &bodies[p.body[i] as usize];
+                let c = body.material.wave_speed(p.mass[i] / p.volume[i]);
+                p.volume[i].cbrt() / c
+            })
+            .reduce(|| f64::INFINITY, f64::min);
+        self.cfl * min
+    }
+
+    /// Stage 7: `v^{n+1/2} = v^{n-1/2} - dt f_int / m` (the internal force acts against the
+    /// stress divergence, hence the sign).
+    fn update_velocity(&mut self, dt: f64) {
+        let p = &mut self.particles;
+        let force = &self.force;
+        p.previous_velocity.copy_from_slice(&p.velocity);
+        p.velocity
+            .par_iter_mut()
+            .zip(p.mass.par_iter())
+            .zip(force.par_iter())
+            .for_each(|((v, m), f)| *v -= *f * (dt / m));
+    }
+
+    /// Stage 8: kinematic boundaries. A [`Boundary::RigidPlane`] is frictionless: a node whose
+    /// centre would come closer to the plane than the half-width of its lattice cell along
+    /// the normal, `(|n_x| s_x + |n_y| s_y + |n_z| s_z) / 2`, within the next step has its
+    /// normal velocity raised so that it lands on that stand-off; tangential velocity is
+    /// untouched and the node may leave freely.
+    ///
+    /// The constraint applies the impulse `J = m (v_after - v_before)`; its work over the
+    /// step is `J . v^n` with the full-step velocity `v^n = (v^{n-1/2} + v_after) / 2`
+    /// (the same velocity the kinetic energy uses), so a node held at rest costs nothing and
+    /// a node stopped from `v` costs `m v^2 / 2`. Minus that work is booked as wall energy.
+    fn apply_boundaries(&mut self) {
+        let dt = self.dt;
+        let p = &mut self.particles;
+        let bodies = &self.bodies;
+        let mut absorbed = 0.0;
+        for boundary in &self.boundaries {
+            let Boundary::RigidPlane { point, normal } = *boundary;
+            absorbed += p
+                .velocity
+                .par_iter_mut()
+                .zip(p.previous_velocity.par_iter())
+                .zip(p.position.par_iter())
+                .zip(p.mass.par_iter())
+                .zip(p.body.par_iter())
+                .map(|((((v, v_prev), x), m), &b)| {
+                    let standoff = 0.5 * normal.abs().dot(bodies[b as usize].lattice_steps);
+                    let gap = (*x - point).dot(normal) - standoff;
+                    let vn = v.dot(normal);
+                    let limit = (-gap.max(0.0)) / dt;
+                    if vn < limit {
+                        let impulse = normal * (*m * (limit - vn));
+                        *v += impulse / *m;
+                        -impulse.dot(0.5 * (*v_prev + *v))
+                    } else {
+                        0.0
+                    }
+                })
+                .sum::<f64>();
+        }
+        self.ledger.wall += absorbed;
+    }
+
+    /// Stage 9 (chokepoint): every position, velocity and stress must be finite.
+    fn check_finite(&mut self) -> Result<(), StepError> {
+        let p = &self.particles;
+        let bad = (0..p.len()).into_par_iter().find_first(|&i| {
+            !(p.position[i].is_finite() && p.velocity[i].is_finite() && p.stress[i].is_finite())
+        });
+        match bad {
+            None => Ok(()),
+            Some(node) => {
+                let field = if !p.position[node].is_finite() {
+                    "position"
+                } else if !p.velocity[node].is_finite() {
+                    "velocity"
+                } else {
+                    "stress"
+                };
+                let (body, particle) = self.locate(node);
+                Err(StepError::NonFinite {
+                    field,
+                    step: self.step,
+                    time: self.time,
+                    body: body.to_string(),
+                    particle,
+                    node,
+                })
+            }
+        }
+    }
+
+    /// Body name and index within the body of global node `node`.
+    pub fn locate(&self, node: usize) -> (&str, usize) {
+        let body = &self.bodies[self.particles.body[node] as usize];
+        (&body.name, node - body.nodes.start)
+    }
+
+    /// The energies at `t^n`, each computed on its own.
+    pub fn energies(&self) -> Energies {
+        let p = &self.particles;
+        let bodies = &self.bodies;
+        let (kinetic, elastic, plastic) = (0..p.len())
+            .into_par_iter()
+            .map(|i| {
+                let v = 0.5 * (p.velocity[i] + p.previous_velocity[i]);
+                let material = &bodies[p.body[i] as usize].material;
+                (
+                    0.5 * p.mass[i] * v.length_squared(),
+                    material.elastic_energy_density(&p.stress[i]) * p.volume[i],
+                    p.plastic_work[i],
+                )
+            })
+            .reduce(|| (0.0, 0.0, 0.0), |a, b| (a.0 + b.0, a.1 + b.1, a.2 + b.2));
+        let wall = self.ledger.wall;
+        Energies {
+            kinetic,
+            elastic,
+            plastic,
+            wall,
+            total: kinetic + elastic + plastic + wall,
+        }
+    }
+}
+
+impl Simulation {
+    /// Estimated peak memory of a run (bytes): node state, neighbour rows with their
+    /// per-pair gradients (the search ball of each body's scheme on its lattice), and the
+    /// per-task force arrays.
+    pub fn estimated_memory_bytes(&self) -> usize {
+        let node_state = std::mem::size_of::<DVec3>() * 4
+            + std::mem::size_of::<DMat3>()
+            + std::mem::size_of::<f64>() * 4
+            + std::mem::size_of::<u32>();
+        let per_pair = std::mem::size_of::<u32>() + std::mem::size_of::<DVec3>();
+        let pairs: f64 = self
+            .bodies
+            .iter()
+            .map(|b| {
+                let r = integration::search_radius(self.discretisation.integration, b, b.spacing);
+                let ball = 4.0 / 3.0 * std::f64::consts::PI * (r / b.spacing).powi(3);
+                ball * b.nodes.len() as f64
+            })
+            .sum();
+        let tasks = rayon::current_num_threads() * 2;
+        self.nodes() * (node_state + tasks * std::mem::size_of::<DVec3>())
+            + (pairs as usize) * per_pair
+    }
+}

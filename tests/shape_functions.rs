@@ -1,0 +1,152 @@
+//! Rung 1 of the verification ladder (DESIGN.md §4): semi-Lagrangian RK shape functions with
+//! a linear basis reproduce constants and linear fields, and their direct gradients reproduce
+//! the gradients of those fields, to round-off on jittered irregular clouds, at interior,
+//! face, edge and corner points (the reproducing conditions of Liu et al. 1995 / Chen et al.
+//! 1996, seed eqs. 111–114).
+
+use glam::{DMat3, DVec3};
+use slrkpm::kernel::Kernel;
+use slrkpm::scenario::KernelKind;
+use slrkpm::shape;
+
+fn lcg(seed: &mut u64) -> f64 {
+    *seed = seed
+        .wrapping_mul(6364136223846793005)
+        .wrapping_add(1442695040888963407);
+    (*seed >> 11) as f64 / (1u64 << 53) as f64
+}
+
+/// A 10×10×10 lattice of spacing `h` on `[0, 10h)^3`, each node moved by up to ±0.3 h.
+fn jittered_cloud(h: f64, seed: &mut u64) -> Vec<DVec3> {
+    let mut points = Vec::new();
+    for i in 0..10 {
+        for j in 0..10 {
+            for k in 0..10 {
+                let jitter = DVec3::new(lcg(seed), lcg(seed), lcg(seed)) - 0.5;
+                points.push((DVec3::new(i as f64, j as f64, k as f64) + 0.5 + 0.6 * jitter) * h);
+            }
+        }
+    }
+    points
+}
+
+/// Evaluation points: interior, on a face, on an edge, at a corner of the cloud's box.
+fn evaluation_points(h: f64) -> [(&'static str, DVec3); 4] {
+    [
+        ("interior", DVec3::new(5.1, 4.7, 5.3) * h),
+        ("face", DVec3::new(5.2, 4.9, 0.5) * h),
+        ("edge", DVec3::new(0.5, 5.3, 0.5) * h),
+        ("corner", DVec3::new(0.5, 0.5, 0.5) * h),
+    ]
+}
+
+/// Partition of unity, linear reproduction `sum Psi_I x_I = x`, and gradient reproduction
+/// `sum grad Psi_I = 0`, `sum grad Psi_I (x) x_I = I`, each to 1e-10 (round-off of a 4×4 solve
+/// over ~100 terms of order one; coordinates are scaled by the spacing).
+#[test]
+fn reproducing_conditions_hold_at_interior_face_edge_and_corner() {
+    let h = 1e-3;
+    for kind in [KernelKind::CubicBSpline, KernelKind::QuarticBSpline] {
+        for support in [2.0, 2.8] {
+            let mut seed = 42;
+            let points = jittered_cloud(h, &mut seed);
+            let kernel = Kernel::new(kind, support * h);
+            let all: Vec<u32> = (0..points.len() as u32).collect();
+            let mut values = vec![0.0; all.len()];
+            let mut gradients = vec![DVec3::ZERO; all.len()];
+            for (where_, x) in evaluation_points(h) {
+                shape::values_and_gradients(x, &all, &points, &kernel, &mut values, &mut gradients)
+                    .unwrap_or_else(|e| panic!("{where_}: {e}"));
+                let unity: f64 = values.iter().sum();
+                let linear: DVec3 = values.iter().zip(&points).map(|(v, p)| *p * *v).sum();
+                let grad_sum: DVec3 = gradients.iter().sum();
+                let mut grad_linear = DMat3::ZERO;
+                for (g, p) in gradients.iter().zip(&points) {
+                    // (sum grad Psi_I (x) x_I)_{ik} = sum x_I,i d_k Psi_I
+                    grad_linear += DMat3::from_cols(*p * g.x, *p * g.y, *p * g.z);
+                }
+                let label = format!("{kind:?} support {support} at {where_}");
+                assert!((unity - 1.0).abs() <= 1e-10, "{label}: sum Psi = {unity}");
+                assert!(
+                    (linear - x).abs().max_element() / h <= 1e-10,
+                    "{label}: {linear} vs {x}"
+                );
+                assert!(
+                    grad_sum.abs().max_element() * h <= 1e-10,
+                    "{label}: {grad_sum}"
+                );
+                let err = (grad_linear - DMat3::IDENTITY).to_cols_array();
+                assert!(
+                    err.iter().all(|e| e.abs() <= 1e-10),
+                    "{label}: sum grad Psi x = {grad_linear}"
+                );
+                // The value-only routine agrees with the one that also gives gradients.
+                let mut only = vec![0.0; all.len()];
+                shape::values(x, &all, &points, &kernel, &mut only).unwrap();
+                for (a, b) in only.iter().zip(&values) {
+                    assert!((a - b).abs() <= 1e-13);
+                }
+            }
+        }
+    }
+}
+
+/// The direct gradient equals a central finite difference of the values (checks the
+/// moment-matrix derivative terms, which reproduction alone does not pin down).
+#[test]
+fn gradient_matches_finite_difference_of_values() {
+    let h = 1.0;
+    let mut seed = 3;
+    let points = jittered_cloud(h, &mut seed);
+    let kernel = Kernel::new(KernelKind::QuarticBSpline, 2.8 * h);
+    let all: Vec<u32> = (0..points.len() as u32).collect();
+    let n = all.len();
+    let x = DVec3::new(4.3, 5.1, 4.9);
+    let (mut v, mut g) = (vec![0.0; n], vec![DVec3::ZERO; n]);
+    shape::values_and_gradients(x, &all, &points, &kernel, &mut v, &mut g).unwrap();
+    let eps = 1e-6;
+    for d in 0..3 {
+        let (mut vp, mut vm) = (vec![0.0; n], vec![0.0; n]);
+        let mut e = DVec3::ZERO;
+        e[d] = eps;
+        shape::values(x + e, &all, &points, &kernel, &mut vp).unwrap();
+        shape::values(x - e, &all, &points, &kernel, &mut vm).unwrap();
+        for i in 0..n {
+            let fd = (vp[i] - vm[i]) / (2.0 * eps);
+            assert!(
+                (fd - g[i][d]).abs() < 1e-7,
+                "node {i} dir {d}: {fd} vs {}",
+                g[i][d]
+            );
+        }
+    }
+}
+
+/// A point covered by too few nodes (three collinear ones) gets an error naming the point,
+/// not NaN shape functions.
+#[test]
+fn too_few_neighbours_is_an_error_naming_the_point() {
+    let points = vec![
+        DVec3::ZERO,
+        DVec3::X,
+        DVec3::X * 2.0,
+        DVec3::new(50.0, 0.0, 0.0),
+    ];
+    let kernel = Kernel::new(KernelKind::CubicBSpline, 2.5);
+    let all: Vec<u32> = (0..4).collect();
+    let x = DVec3::new(1.0, 0.1, 0.0);
+    let mut v = vec![0.0; 4];
+    let mut g = vec![DVec3::ZERO; 4];
+    let err = shape::values_and_gradients(x, &all, &points, &kernel, &mut v, &mut g).unwrap_err();
+    assert_eq!(err.point, x);
+    assert_eq!(err.covering_nodes, 3);
+    let text = err.to_string();
+    assert!(
+        text.contains("1.000000e0") && text.contains("too few neighbours"),
+        "{text}"
+    );
+    // Four coplanar nodes: enough in number, still singular for a 3-D linear basis.
+    let plane = vec![DVec3::ZERO, DVec3::X, DVec3::Y, DVec3::new(1.0, 1.0, 0.0)];
+    let err = shape::values(DVec3::new(0.5, 0.5, 0.0), &all, &plane, &kernel, &mut v).unwrap_err();
+    assert!(err.condition > shape::MAX_CONDITION);
+}
