@@ -36,47 +36,38 @@ impl Kernel {
     /// Value `w(z)` and derivative `dw/dz` of the normalised profile at `z >= 0`.
     ///
     /// Cubic B-spline (Liu et al. 1995, eq. 2.13, scaled by 3/2):
-    /// `w = 1 - 6z^2 + 6z^3` on `[0, 1/2]`, `2 (1 - z)^3` on `[1/2, 1]`.
+    /// `w = 1 - 6z^2 + 6z^3` on `[0, 1/2]`, `2 (1 - z)^3` on `[1/2, 1]`, written branch-free
+    /// as `w = 2 (1 - z)_+^3 - 8 (1/2 - z)_+^3`.
     ///
     /// Quartic B-spline (the fifth-order B-spline `M5` on knots `0, ±0.2, ±0.6, ±1`, in
     /// `q = 2.5 z`; Schoenberg 1946, as used for RK kernels by Chen et al. 1996), scaled by
     /// `1 / 14.375` so that `w(0) = 1`:
-    /// `(2.5 - q)^4 - 5 (1.5 - q)^4 + 10 (0.5 - q)^4` on `[0, 0.5)`,
-    /// `(2.5 - q)^4 - 5 (1.5 - q)^4` on `[0.5, 1.5)`, `(2.5 - q)^4` on `[1.5, 2.5)`.
-    #[inline]
+    /// `w = (2.5 - q)_+^4 - 5 (1.5 - q)_+^4 + 10 (0.5 - q)_+^4`.
+    ///
+    /// `(t)_+ = max(t, 0)`; the truncated powers make the profiles vanish past `z = 1` and
+    /// keep the hot loops free of branches.
+    #[inline(always)]
     pub fn profile(kind: KernelKind, z: f64) -> (f64, f64) {
-        if z >= 1.0 {
-            return (0.0, 0.0);
-        }
         match kind {
             KernelKind::CubicBSpline => {
-                if z <= 0.5 {
-                    (
-                        1.0 - 6.0 * z * z + 6.0 * z * z * z,
-                        -12.0 * z + 18.0 * z * z,
-                    )
-                } else {
-                    let t = 1.0 - z;
-                    (2.0 * t * t * t, -6.0 * t * t)
-                }
+                let t1 = (1.0 - z).max(0.0);
+                let t0 = (0.5 - z).max(0.0);
+                (
+                    2.0 * t1 * t1 * t1 - 8.0 * t0 * t0 * t0,
+                    -6.0 * t1 * t1 + 24.0 * t0 * t0,
+                )
             }
             KernelKind::QuarticBSpline => {
                 const SCALE: f64 = 1.0 / 14.375;
                 let q = 2.5 * z;
-                let t2 = 2.5 - q;
-                let mut w = t2 * t2 * t2 * t2;
-                let mut dw = -4.0 * t2 * t2 * t2;
-                if q < 1.5 {
-                    let t1 = 1.5 - q;
-                    w -= 5.0 * t1 * t1 * t1 * t1;
-                    dw += 20.0 * t1 * t1 * t1;
-                }
-                if q < 0.5 {
-                    let t0 = 0.5 - q;
-                    w += 10.0 * t0 * t0 * t0 * t0;
-                    dw -= 40.0 * t0 * t0 * t0;
-                }
-                (SCALE * w, SCALE * 2.5 * dw)
+                let t2 = (2.5 - q).max(0.0);
+                let t1 = (1.5 - q).max(0.0);
+                let t0 = (0.5 - q).max(0.0);
+                let (c2, c1, c0) = (t2 * t2 * t2, t1 * t1 * t1, t0 * t0 * t0);
+                (
+                    SCALE * (c2 * t2 - 5.0 * c1 * t1 + 10.0 * c0 * t0),
+                    SCALE * 2.5 * (-4.0 * c2 + 20.0 * c1 - 40.0 * c0),
+                )
             }
         }
     }

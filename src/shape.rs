@@ -19,6 +19,7 @@
 use glam::{DMat4, DVec3, DVec4};
 
 use crate::kernel::Kernel;
+use crate::scenario::KernelKind;
 
 /// Largest accepted 1-norm condition number of the moment matrix. Past it the linear basis
 /// is not resolved by the neighbours (too few, or nearly coplanar) and the shape functions
@@ -96,23 +97,123 @@ pub fn values(
     kernel: &Kernel,
     values: &mut [f64],
 ) -> Result<(), SingularMoment> {
-    let inv_a = 1.0 / kernel.radius;
-    let mut m = DMat4::ZERO;
-    let mut covering = 0;
-    for (k, &j) in nodes.iter().enumerate() {
-        let r = x - positions[j as usize];
-        let phi = kernel.value(r);
-        values[k] = phi;
-        if phi > 0.0 {
-            covering += 1;
-            m += outer(basis(r, inv_a), phi);
+    let mut separations = Separations::default();
+    separations.fill(x, nodes, positions);
+    values_at_offset(x, DVec3::ZERO, &separations, kernel, values)
+}
+
+/// Separations `x_0 - x_k` of candidate nodes from a reference point `x_0`, stored as
+/// struct-of-arrays so that the shape-function loops vectorise.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Separations {
+    /// x components (m).
+    pub x: Vec<f64>,
+    /// y components (m).
+    pub y: Vec<f64>,
+    /// z components (m).
+    pub z: Vec<f64>,
+}
+
+impl Separations {
+    /// Fill with `x0 - positions[j]` for `j` in `nodes`.
+    pub fn fill(&mut self, x0: DVec3, nodes: &[u32], positions: &[DVec3]) {
+        self.x.clear();
+        self.y.clear();
+        self.z.clear();
+        for &j in nodes {
+            let r = x0 - positions[j as usize];
+            self.x.push(r.x);
+            self.y.push(r.y);
+            self.z.push(r.z);
         }
     }
-    let b = invert(&m, x, covering)?.x_axis;
-    for (k, &j) in nodes.iter().enumerate() {
-        if values[k] > 0.0 {
-            values[k] *= b.dot(basis(x - positions[j as usize], inv_a));
-        }
+}
+
+/// Shape-function values at `x = x_0 + offset` from the separations `x_0 - x_k` of the
+/// candidate nodes from a reference point `x_0` (the node whose smoothing cell is being
+/// integrated). Evaluating several points about one node this way reads the node positions
+/// once. `x` is only used to name the point in an error.
+#[inline]
+pub fn values_at_offset(
+    x: DVec3,
+    offset: DVec3,
+    separations: &Separations,
+    kernel: &Kernel,
+    values: &mut [f64],
+) -> Result<(), SingularMoment> {
+    match kernel.kind {
+        KernelKind::CubicBSpline => values_at_offset_with(
+            |z| Kernel::profile(KernelKind::CubicBSpline, z).0,
+            x,
+            offset,
+            separations,
+            kernel.radius,
+            values,
+        ),
+        KernelKind::QuarticBSpline => values_at_offset_with(
+            |z| Kernel::profile(KernelKind::QuarticBSpline, z).0,
+            x,
+            offset,
+            separations,
+            kernel.radius,
+            values,
+        ),
+    }
+}
+
+/// [`values_at_offset`] for one kernel profile `w(z)`, monomorphised so that the loops are
+/// branch-free (nodes outside the support get `w = 0` and add nothing).
+#[inline(always)]
+fn values_at_offset_with(
+    profile: impl Fn(f64) -> f64,
+    x: DVec3,
+    offset: DVec3,
+    separations: &Separations,
+    radius: f64,
+    values: &mut [f64],
+) -> Result<(), SingularMoment> {
+    let inv_a = 1.0 / radius;
+    // The ten distinct entries of the symmetric moment matrix, in the scaled basis.
+    let (mut m00, mut m01, mut m02, mut m03) = (0.0, 0.0, 0.0, 0.0);
+    let (mut m11, mut m12, mut m13, mut m22, mut m23, mut m33) = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0);
+    let mut covering = 0;
+    let n = values.len();
+    let (sx, sy, sz) = (
+        &separations.x[..n],
+        &separations.y[..n],
+        &separations.z[..n],
+    );
+    for k in 0..n {
+        let (u, v, w) = (
+            (sx[k] + offset.x) * inv_a,
+            (sy[k] + offset.y) * inv_a,
+            (sz[k] + offset.z) * inv_a,
+        );
+        let phi = profile((u * u + v * v + w * w).sqrt());
+        values[k] = phi;
+        covering += (phi > 0.0) as usize;
+        let (pu, pv, pw) = (phi * u, phi * v, phi * w);
+        m00 += phi;
+        m01 += pu;
+        m02 += pv;
+        m03 += pw;
+        m11 += pu * u;
+        m12 += pu * v;
+        m13 += pu * w;
+        m22 += pv * v;
+        m23 += pv * w;
+        m33 += pw * w;
+    }
+    let m = DMat4::from_cols(
+        DVec4::new(m00, m01, m02, m03),
+        DVec4::new(m01, m11, m12, m13),
+        DVec4::new(m02, m12, m22, m23),
+        DVec4::new(m03, m13, m23, m33),
+    );
+    let b = invert(&m, x, covering)?.x_axis * DVec4::new(1.0, inv_a, inv_a, inv_a);
+    let c = b.x + b.y * offset.x + b.z * offset.y + b.w * offset.z;
+    for k in 0..n {
+        values[k] *= c + b.y * sx[k] + b.z * sy[k] + b.w * sz[k];
     }
     Ok(())
 }

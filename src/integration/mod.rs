@@ -21,7 +21,7 @@ use rayon::prelude::*;
 use crate::neighbours::NeighbourList;
 use crate::particles::{Body, Particles};
 use crate::scenario::IntegrationKind;
-use crate::shape::SingularMoment;
+use crate::shape::{Separations, SingularMoment};
 
 /// Shape functions could not be built for one node's integration point.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -55,8 +55,8 @@ pub fn gradient_operator(
     gradients.resize(neighbours.pairs(), DVec3::ZERO);
     let rows = split_rows_mut(gradients, &neighbours.offsets);
     rows.into_par_iter().enumerate().try_for_each_init(
-        Vec::new,
-        |scratch: &mut Vec<f64>, (node, row_gradients)| {
+        || (Vec::new(), Separations::default()),
+        |(scratch, separations): &mut (Vec<f64>, Separations), (node, row_gradients)| {
             let body = &bodies[particles.body[node] as usize];
             let row = neighbours.row(node);
             scratch.resize(row.len(), 0.0);
@@ -75,6 +75,7 @@ pub fn gradient_operator(
                     row,
                     &particles.position,
                     &body.kernel,
+                    separations,
                     scratch,
                     row_gradients,
                 ),

@@ -15,7 +15,7 @@
 use glam::DVec3;
 
 use crate::kernel::Kernel;
-use crate::shape::{self, SingularMoment};
+use crate::shape::{self, Separations, SingularMoment};
 
 /// Search radius covering all six face points: `a + s_max / 2`.
 pub fn search_radius(kernel_radius: f64, max_cell: f64) -> f64 {
@@ -23,23 +23,25 @@ pub fn search_radius(kernel_radius: f64, max_cell: f64) -> f64 {
 }
 
 /// Smoothed gradients `grad~Psi_I(x_L)` for the nodes `row` of node `L` at `x_node` with
-/// current volume `volume`, written to `gradients`; `values` is scratch of the row's
-/// length.
+/// current volume `volume`, written to `gradients`; `separations` and `values` are scratch.
+#[allow(clippy::too_many_arguments)]
 pub fn node_gradients(
     x_node: DVec3,
     volume: f64,
     row: &[u32],
     positions: &[DVec3],
     kernel: &Kernel,
+    separations: &mut Separations,
     values: &mut [f64],
     gradients: &mut [DVec3],
 ) -> Result<(), SingularMoment> {
     let s = volume.cbrt();
+    separations.fill(x_node, row, positions);
     gradients.fill(DVec3::ZERO);
     for axis in [DVec3::X, DVec3::Y, DVec3::Z] {
         for sign in [1.0, -1.0] {
-            let face = x_node + axis * (0.5 * s * sign);
-            shape::values(face, row, positions, kernel, values)?;
+            let offset = axis * (0.5 * s * sign);
+            shape::values_at_offset(x_node + offset, offset, separations, kernel, values)?;
             let weight = axis * (sign / s);
             for (g, v) in gradients.iter_mut().zip(values.iter()) {
                 *g += weight * *v;
