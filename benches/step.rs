@@ -1,1 +1,52 @@
-fn main() {}
+//! Cost of the step's dominant stages and of one whole step (DESIGN.md §5), on the Taylor
+//! bar at the coarse (3,456 nodes) and paper (30,104 nodes) resolutions, for DNI and SNNI.
+//! Throughput is reported per node (node-steps per second).
+
+use std::path::Path;
+
+use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
+use slrkpm::scenario::load;
+use slrkpm::solver::Simulation;
+
+fn bars() -> Vec<(&'static str, &'static str, Simulation)> {
+    let mut out = Vec::new();
+    for (label, file) in [
+        ("4k", "scenarios/taylor_bar_coarse.ron"),
+        ("30k", "scenarios/taylor_bar.ron"),
+    ] {
+        for integration in ["Snni", "Dni"] {
+            let scenario = load(
+                Path::new(file),
+                &[format!("discretisation.integration={integration}")],
+            )
+            .expect("the Taylor bar scenarios are valid");
+            let mut sim = Simulation::new(&scenario);
+            // A few steps so that the bar is in contact and the lists are warm.
+            for _ in 0..3 {
+                sim.step().expect("the first steps succeed");
+            }
+            out.push((label, integration, sim));
+        }
+    }
+    out
+}
+
+fn stages(c: &mut Criterion) {
+    let mut group = c.benchmark_group("taylor_bar");
+    group.sample_size(10);
+    for (label, integration, mut sim) in bars() {
+        group.throughput(Throughput::Elements(sim.nodes() as u64));
+        let id = |stage: &str| BenchmarkId::new(format!("{stage}/{integration}"), label);
+        group.bench_function(id("neighbours"), |b| b.iter(|| sim.rebuild_neighbours()));
+        group.bench_function(id("shape_functions"), |b| {
+            b.iter(|| sim.build_shape_functions().expect("shape functions build"))
+        });
+        group.bench_function(id("step"), |b| {
+            b.iter(|| sim.step().expect("the step succeeds"))
+        });
+    }
+    group.finish();
+}
+
+criterion_group!(benches, stages);
+criterion_main!(benches);

@@ -82,7 +82,7 @@ fn invert(m: &DMat4, point: DVec3, covering_nodes: usize) -> Result<DMat4, Singu
     }
     let inv = m.inverse();
     let condition = norm1(m) * norm1(&inv);
-    if !(condition <= MAX_CONDITION) {
+    if condition.is_nan() || condition > MAX_CONDITION {
         return Err(fail(condition));
     }
     Ok(inv)

@@ -9,7 +9,7 @@
 //!
 //! Bodies are approximated independently: each body's neighbour rows hold its own nodes
 //! only. Interaction between bodies (kernel contact) is a later stage; for now bodies meet
-//! only kinematic boundaries ([`RigidPlane`]).
+//! only kinematic boundaries ([`Boundary::RigidPlane`]).
 
 use std::time::Instant;
 
@@ -294,7 +294,7 @@ impl Simulation {
 
     /// Stage 2: fixed-radius neighbour rows per body, with the radius the integration scheme
     /// needs.
-    fn rebuild_neighbours(&mut self) {
+    pub fn rebuild_neighbours(&mut self) {
         let kind = self.discretisation.integration;
         let groups: Vec<SearchGroup> = self
             .bodies
@@ -314,7 +314,7 @@ impl Simulation {
 
     /// Stage 3: semi-Lagrangian RK shape functions at the evaluation points of the nodal
     /// integration, reduced to the gradient operator aligned with the neighbour rows.
-    fn build_shape_functions(&mut self) -> Result<(), StepError> {
+    pub fn build_shape_functions(&mut self) -> Result<(), StepError> {
         integration::gradient_operator(
             self.discretisation.integration,
             &self.particles,
@@ -558,5 +558,19 @@ impl Simulation {
         let tasks = rayon::current_num_threads() * 2;
         self.nodes() * (node_state + tasks * std::mem::size_of::<DVec3>())
             + (pairs as usize) * per_pair
+    }
+}
+
+impl Simulation {
+    /// Replace every node's velocity by `field(x)` (both half-step copies) and take the
+    /// result as the initial kinetic energy: for starting a run from a prescribed velocity
+    /// field, e.g. a vibration mode.
+    pub fn set_velocities(&mut self, field: impl Fn(DVec3) -> DVec3) {
+        let p = &mut self.particles;
+        for (v, x) in p.velocity.iter_mut().zip(&p.position) {
+            *v = field(*x);
+        }
+        p.previous_velocity.copy_from_slice(&p.velocity);
+        self.initial_kinetic = self.energies().kinetic;
     }
 }
