@@ -1,11 +1,42 @@
-pub mod geometry;
-pub mod integration;
-pub mod kernel;
-pub mod material;
-pub mod metrics;
-pub mod neighbours;
-pub mod particles;
-pub mod run;
+//! # slrkpm
+//!
+//! An explicit semi-Lagrangian reproducing-kernel particle method (SL-RKPM) for impact and
+//! penetration of solids. One time step ([`solver::Simulation::step`]) runs, in the order
+//! data flows (DESIGN.md §2):
+//!
+//! 1. **move** nodes with their half-step velocities;
+//! 2. **neighbours**: fixed-radius CSR lists per body in the current configuration
+//!    ([`neighbours`]);
+//! 3. **shape functions**: semi-Lagrangian RK functions ([`kernel`], [`shape`]) at the
+//!    evaluation points of the nodal integration ([`integration`]), reduced to the gradient
+//!    operator `B_I(x_L)`;
+//! 4. **stress**: velocity gradient, objective stress update and J2 return map
+//!    ([`material`]), volume update;
+//! 5. **internal force** with the same gradient operator;
+//! 6. **time step** from the current wave speed;
+//! 7. **velocity update** with lumped masses;
+//! 8. **boundaries**: kinematic constraints (rigid planes);
+//! 9. **measure**: non-finite chokepoint and energies ([`metrics`]).
+//!
+//! Around the loop: scenarios in RON ([`scenario`]), particle lattices ([`geometry`]),
+//! struct-of-arrays state ([`particles`]), and the driver that writes `summary.json` and
+//! `history.csv` ([`run`]).
+
 pub mod scenario;
+
+pub mod geometry;
+pub mod particles;
+
+pub mod neighbours;
+
+pub mod kernel;
 pub mod shape;
+
+pub mod integration;
+
+pub mod material;
+
 pub mod solver;
+
+pub mod metrics;
+pub mod run;
