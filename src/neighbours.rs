@@ -6,9 +6,16 @@
 //! ([`NeighbourList::build`], kiddo) is what the solver uses; [`NeighbourList::build_brute_force`]
 //! is its slow, obvious twin for tests.
 //!
-//! Rows are not sorted: their order is whatever the tree yields, which is deterministic for
-//! a given configuration (the same tree is built from the same points), so sums over rows
-//! are reproducible whatever the number of threads.
+//! Rows from [`NeighbourList::build`] are in whatever order the tree yields, which is
+//! deterministic for a given configuration; the solver's rows ([`VerletSearch`]) are sorted
+//! by node index. Either way sums over rows are reproducible whatever the number of threads.
+//!
+//! The solver keeps the exact lists of the current configuration every step through a
+//! [`VerletSearch`]: the k-d tree is queried with a radius enlarged by a skin, and each step
+//! the exact rows are filtered out of those candidate rows by distance. The candidates are
+//! searched again only when some node has moved far enough for a pair to cross the skin
+//! (the Verlet list of Verlet 1967; Allen & Tildesley, *Computer Simulation of Liquids*,
+//! §5.3), so the lists are the same as a fresh search would give, at a fraction of its cost.
 
 use std::ops::Range;
 
@@ -61,6 +68,13 @@ impl NeighbourList {
     #[inline]
     pub fn row_range(&self, i: usize) -> Range<usize> {
         self.offsets[i]..self.offsets[i + 1]
+    }
+
+    /// Sort every row by node index (nodes generated on a lattice are stored in lattice
+    /// order, so sorted rows read positions in runs).
+    pub fn sort_rows(&mut self) {
+        let rows = crate::integration::split_rows_mut(&mut self.indices, &self.offsets);
+        rows.into_par_iter().for_each(|row| row.sort_unstable());
     }
 
     /// Rebuild the lists with a k-d tree (kiddo) per group, in parallel over rows.
@@ -150,6 +164,92 @@ impl NeighbourList {
     }
 }
 
+/// Exact fixed-radius lists each step, filtered from k-d tree candidate lists with a skin.
+#[derive(Clone, Debug, Default)]
+pub struct VerletSearch {
+    /// Candidate rows at radius `radius + skin` about the reference positions.
+    candidates: NeighbourList,
+    /// Positions at the last candidate search.
+    reference: Vec<DVec3>,
+    /// Candidate radius of each group at the last search.
+    candidate_radii: Vec<f64>,
+    /// Candidate searches done so far.
+    pub searches: u64,
+}
+
+/// Skin of the candidate lists as a fraction of the search radius.
+pub const SKIN_FRACTION: f64 = 0.25;
+
+impl VerletSearch {
+    /// Write into `out` the exact lists of `points` for `groups` (the same rows as
+    /// [`NeighbourList::build`] up to order), searching candidates again with the k-d tree
+    /// only when needed.
+    pub fn update(&mut self, points: &[DVec3], groups: &[SearchGroup], out: &mut NeighbourList) {
+        if !self.candidates_cover(points, groups) {
+            let enlarged: Vec<SearchGroup> = groups
+                .iter()
+                .map(|g| SearchGroup {
+                    nodes: g.nodes.clone(),
+                    radius: g.radius * (1.0 + SKIN_FRACTION),
+                })
+                .collect();
+            self.candidates.build(points, &enlarged);
+            self.candidates.sort_rows();
+            self.reference.clear();
+            self.reference.extend_from_slice(points);
+            self.candidate_radii = enlarged.iter().map(|g| g.radius).collect();
+            self.searches += 1;
+        }
+        self.filter(points, groups, out);
+    }
+
+    /// Whether every pair closer than a group's radius now is among the candidates: a pair
+    /// at distance `d < r` now was at most `d + 2 max|dx|` apart at the last search.
+    fn candidates_cover(&self, points: &[DVec3], groups: &[SearchGroup]) -> bool {
+        if self.reference.len() != points.len() || self.candidate_radii.len() != groups.len() {
+            return false;
+        }
+        groups.iter().zip(&self.candidate_radii).all(|(g, &rc)| {
+            let max_move2 = points[g.nodes.clone()]
+                .par_iter()
+                .zip(&self.reference[g.nodes.clone()])
+                .map(|(x, x0)| x.distance_squared(*x0))
+                .reduce(|| 0.0, f64::max);
+            g.radius + 2.0 * max_move2.sqrt() < rc
+        })
+    }
+
+    /// Exact rows from the candidate rows.
+    fn filter(&self, points: &[DVec3], groups: &[SearchGroup], out: &mut NeighbourList) {
+        let mut chunks = Vec::new();
+        for g in groups {
+            let r2 = g.radius * g.radius;
+            let rows: Vec<usize> = g.nodes.clone().collect();
+            let group_chunks: Vec<(usize, Vec<u32>, Vec<u32>)> = rows
+                .par_chunks(ROWS_PER_TASK)
+                .map(|rows| {
+                    let mut counts = Vec::with_capacity(rows.len());
+                    let mut found = Vec::with_capacity(rows.len() * 128);
+                    for &i in rows {
+                        let before = found.len();
+                        let xi = points[i];
+                        found.extend(
+                            self.candidates
+                                .row(i)
+                                .iter()
+                                .filter(|&&j| xi.distance_squared(points[j as usize]) < r2),
+                        );
+                        counts.push((found.len() - before) as u32);
+                    }
+                    (rows[0], counts, found)
+                })
+                .collect();
+            chunks.extend(group_chunks);
+        }
+        out.assemble(points.len(), chunks);
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -216,6 +316,43 @@ mod tests {
             assert!(row.iter().all(|&j| (j as usize) >= 1000));
         }
         assert!(fast.row(0).contains(&0));
+    }
+
+    /// Over a sequence of random moves, the Verlet lists equal fresh brute-force lists at
+    /// every step, and the candidates are searched again only now and then.
+    #[test]
+    fn verlet_lists_equal_fresh_lists_every_step() {
+        let mut seed = 11;
+        let mut points: Vec<DVec3> = (0..800)
+            .map(|_| DVec3::new(lcg(&mut seed), lcg(&mut seed), lcg(&mut seed)))
+            .collect();
+        let mut search = VerletSearch::default();
+        let (mut fast, mut slow) = (NeighbourList::default(), NeighbourList::default());
+        for step in 0..60 {
+            let radius = 0.15 + 0.002 * (step % 7) as f64;
+            let groups = [
+                SearchGroup {
+                    nodes: 0..500,
+                    radius,
+                },
+                SearchGroup {
+                    nodes: 500..800,
+                    radius: 0.1,
+                },
+            ];
+            search.update(&points, &groups, &mut fast);
+            slow.build_brute_force(&points, &groups);
+            assert_eq!(fast.offsets, slow.offsets, "step {step}");
+            assert_eq!(sorted_rows(&fast), sorted_rows(&slow), "step {step}");
+            for p in &mut points {
+                *p += (DVec3::new(lcg(&mut seed), lcg(&mut seed), lcg(&mut seed)) - 0.5) * 0.004;
+            }
+        }
+        assert!(
+            search.searches > 1 && search.searches < 30,
+            "{}",
+            search.searches
+        );
     }
 
     /// Points exactly at 0.999 and 1.001 of the radius from one centre: only the inner one

@@ -129,6 +129,25 @@ impl Separations {
     }
 }
 
+/// The RK correction at one evaluation point: `Psi_k = phi_k (constant + linear . r_k)` with
+/// `phi_k` the kernel value and `r_k` the separation of node `k` from the reference point
+/// (`b = M^-1 H(0)` of the module docs, with the offset and the basis scaling folded in).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Correction {
+    /// Constant part.
+    pub constant: f64,
+    /// Coefficient of the separation (1/m).
+    pub linear: DVec3,
+}
+
+impl Correction {
+    /// `Psi_k / phi_k` for separation `(rx, ry, rz)`.
+    #[inline(always)]
+    pub fn factor(&self, rx: f64, ry: f64, rz: f64) -> f64 {
+        self.constant + self.linear.x * rx + self.linear.y * ry + self.linear.z * rz
+    }
+}
+
 /// Shape-function values at `x = x_0 + offset` from the separations `x_0 - x_k` of the
 /// candidate nodes from a reference point `x_0` (the node whose smoothing cell is being
 /// integrated). Evaluating several points about one node this way reads the node positions
@@ -141,42 +160,7 @@ pub fn values_at_offset(
     kernel: &Kernel,
     values: &mut [f64],
 ) -> Result<(), SingularMoment> {
-    match kernel.kind {
-        KernelKind::CubicBSpline => values_at_offset_with(
-            |z| Kernel::profile(KernelKind::CubicBSpline, z).0,
-            x,
-            offset,
-            separations,
-            kernel.radius,
-            values,
-        ),
-        KernelKind::QuarticBSpline => values_at_offset_with(
-            |z| Kernel::profile(KernelKind::QuarticBSpline, z).0,
-            x,
-            offset,
-            separations,
-            kernel.radius,
-            values,
-        ),
-    }
-}
-
-/// [`values_at_offset`] for one kernel profile `w(z)`, monomorphised so that the loops are
-/// branch-free (nodes outside the support get `w = 0` and add nothing).
-#[inline(always)]
-fn values_at_offset_with(
-    profile: impl Fn(f64) -> f64,
-    x: DVec3,
-    offset: DVec3,
-    separations: &Separations,
-    radius: f64,
-    values: &mut [f64],
-) -> Result<(), SingularMoment> {
-    let inv_a = 1.0 / radius;
-    // The ten distinct entries of the symmetric moment matrix, in the scaled basis.
-    let (mut m00, mut m01, mut m02, mut m03) = (0.0, 0.0, 0.0, 0.0);
-    let (mut m11, mut m12, mut m13, mut m22, mut m23, mut m33) = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0);
-    let mut covering = 0;
+    let c = correction_at_offset(x, offset, separations, kernel, values)?;
     let n = values.len();
     let (sx, sy, sz) = (
         &separations.x[..n],
@@ -184,26 +168,109 @@ fn values_at_offset_with(
         &separations.z[..n],
     );
     for k in 0..n {
-        let (u, v, w) = (
-            (sx[k] + offset.x) * inv_a,
-            (sy[k] + offset.y) * inv_a,
-            (sz[k] + offset.z) * inv_a,
-        );
-        let phi = profile((u * u + v * v + w * w).sqrt());
-        values[k] = phi;
-        covering += (phi > 0.0) as usize;
-        let (pu, pv, pw) = (phi * u, phi * v, phi * w);
-        m00 += phi;
-        m01 += pu;
-        m02 += pv;
-        m03 += pw;
-        m11 += pu * u;
-        m12 += pu * v;
-        m13 += pu * w;
-        m22 += pv * v;
-        m23 += pv * w;
-        m33 += pw * w;
+        values[k] *= c.factor(sx[k], sy[k], sz[k]);
     }
+    Ok(())
+}
+
+/// Kernel values `phi_k` at `x = x_0 + offset` (written to `kernel_values`) and the RK
+/// correction there, from the separations `x_0 - x_k`: the moment-matrix work of
+/// [`values_at_offset`] without the final product, for callers that fold that product into
+/// their own loop.
+#[inline]
+pub fn correction_at_offset(
+    x: DVec3,
+    offset: DVec3,
+    separations: &Separations,
+    kernel: &Kernel,
+    kernel_values: &mut [f64],
+) -> Result<Correction, SingularMoment> {
+    match kernel.kind {
+        KernelKind::CubicBSpline => correction_at_offset_with(
+            |z| Kernel::profile(KernelKind::CubicBSpline, z).0,
+            x,
+            offset,
+            separations,
+            kernel.radius,
+            kernel_values,
+        ),
+        KernelKind::QuarticBSpline => correction_at_offset_with(
+            |z| Kernel::profile(KernelKind::QuarticBSpline, z).0,
+            x,
+            offset,
+            separations,
+            kernel.radius,
+            kernel_values,
+        ),
+    }
+}
+
+/// [`correction_at_offset`] for one kernel profile `w(z)`, monomorphised so that the loop is
+/// branch-free (nodes outside the support get `w = 0` and add nothing).
+#[inline(always)]
+fn correction_at_offset_with(
+    profile: impl Fn(f64) -> f64,
+    x: DVec3,
+    offset: DVec3,
+    separations: &Separations,
+    radius: f64,
+    values: &mut [f64],
+) -> Result<Correction, SingularMoment> {
+    let inv_a = 1.0 / radius;
+    let n = values.len();
+    let (sx, sy, sz) = (
+        &separations.x[..n],
+        &separations.y[..n],
+        &separations.z[..n],
+    );
+    // The ten distinct entries of the symmetric moment matrix in the scaled basis, summed in
+    // `LANES` independent partial sums so that the loop vectorises without reassociating
+    // floating-point additions (the order of each partial sum is fixed).
+    const LANES: usize = 8;
+    let mut sums = [[0.0f64; LANES]; 10];
+    let mut covering = [0usize; LANES];
+    let padded = n.div_ceil(LANES) * LANES;
+    for base in (0..padded).step_by(LANES) {
+        let mut u = [0.0; LANES];
+        let mut v = [0.0; LANES];
+        let mut w = [0.0; LANES];
+        let mut inside = [0.0; LANES];
+        for l in 0..LANES {
+            // Past the end of the row, lanes evaluate a point outside the support (w = 0).
+            let k = (base + l).min(n - 1);
+            inside[l] = if base + l < n { 1.0 } else { 0.0 };
+            u[l] = (sx[k] + offset.x) * inv_a;
+            v[l] = (sy[k] + offset.y) * inv_a;
+            w[l] = (sz[k] + offset.z) * inv_a;
+        }
+        let mut phi = [0.0; LANES];
+        for l in 0..LANES {
+            phi[l] = inside[l] * profile((u[l] * u[l] + v[l] * v[l] + w[l] * w[l]).sqrt());
+        }
+        for l in 0..LANES {
+            let (pu, pv, pw) = (phi[l] * u[l], phi[l] * v[l], phi[l] * w[l]);
+            sums[0][l] += phi[l];
+            sums[1][l] += pu;
+            sums[2][l] += pv;
+            sums[3][l] += pw;
+            sums[4][l] += pu * u[l];
+            sums[5][l] += pu * v[l];
+            sums[6][l] += pu * w[l];
+            sums[7][l] += pv * v[l];
+            sums[8][l] += pv * w[l];
+            sums[9][l] += pw * w[l];
+            covering[l] += (phi[l] > 0.0) as usize;
+        }
+        for l in 0..LANES {
+            if base + l < n {
+                values[base + l] = phi[l];
+            }
+        }
+    }
+    let total = |i: usize| sums[i].iter().sum::<f64>();
+    let covering: usize = covering.iter().sum();
+    let (m00, m01, m02, m03, m11) = (total(0), total(1), total(2), total(3), total(4));
+    let (m12, m13, m22, m23, m33) = (total(5), total(6), total(7), total(8), total(9));
     let m = DMat4::from_cols(
         DVec4::new(m00, m01, m02, m03),
         DVec4::new(m01, m11, m12, m13),
@@ -211,11 +278,10 @@ fn values_at_offset_with(
         DVec4::new(m03, m13, m23, m33),
     );
     let b = invert(&m, x, covering)?.x_axis * DVec4::new(1.0, inv_a, inv_a, inv_a);
-    let c = b.x + b.y * offset.x + b.z * offset.y + b.w * offset.z;
-    for k in 0..n {
-        values[k] *= c + b.y * sx[k] + b.z * sy[k] + b.w * sz[k];
-    }
-    Ok(())
+    Ok(Correction {
+        constant: b.x + b.y * offset.x + b.z * offset.y + b.w * offset.z,
+        linear: DVec3::new(b.y, b.z, b.w),
+    })
 }
 
 /// Shape-function values and direct gradients `grad Psi_I(x)` of the candidate nodes, aligned

@@ -19,7 +19,7 @@ use rayon::prelude::*;
 use crate::geometry;
 use crate::integration::{self, ShapeFailure};
 use crate::kernel::Kernel;
-use crate::neighbours::{NeighbourList, SearchGroup};
+use crate::neighbours::{NeighbourList, SearchGroup, VerletSearch};
 use crate::particles::{Body, Particles};
 use crate::scenario::{Boundary, Discretisation, Scenario};
 
@@ -183,6 +183,7 @@ pub struct Simulation {
     /// Kinetic energy at t = 0 (J).
     pub initial_kinetic: f64,
     neighbours: NeighbourList,
+    search: VerletSearch,
     gradients: Vec<DVec3>,
     force: Vec<DVec3>,
 }
@@ -238,6 +239,7 @@ impl Simulation {
             stage_times: StageTimes::default(),
             initial_kinetic: 0.0,
             neighbours: NeighbourList::default(),
+            search: VerletSearch::default(),
             gradients: Vec::new(),
             force: Vec::new(),
         };
@@ -292,8 +294,8 @@ impl Simulation {
         self.step += 1;
     }
 
-    /// Stage 2: fixed-radius neighbour rows per body, with the radius the integration scheme
-    /// needs.
+    /// Stage 2: exact fixed-radius neighbour rows per body in the current configuration, with
+    /// the radius the integration scheme needs (k-d tree candidates with a Verlet skin).
     pub fn rebuild_neighbours(&mut self) {
         let kind = self.discretisation.integration;
         let groups: Vec<SearchGroup> = self
@@ -309,7 +311,8 @@ impl Simulation {
                 }
             })
             .collect();
-        self.neighbours.build(&self.particles.position, &groups);
+        self.search
+            .update(&self.particles.position, &groups, &mut self.neighbours);
     }
 
     /// Stage 3: semi-Lagrangian RK shape functions at the evaluation points of the nodal

@@ -38,13 +38,21 @@ pub fn node_gradients(
     let s = volume.cbrt();
     separations.fill(x_node, row, positions);
     gradients.fill(DVec3::ZERO);
+    let n = row.len();
+    let (sx, sy, sz) = (
+        &separations.x[..n],
+        &separations.y[..n],
+        &separations.z[..n],
+    );
     for axis in [DVec3::X, DVec3::Y, DVec3::Z] {
         for sign in [1.0, -1.0] {
             let offset = axis * (0.5 * s * sign);
-            shape::values_at_offset(x_node + offset, offset, separations, kernel, values)?;
+            let c =
+                shape::correction_at_offset(x_node + offset, offset, separations, kernel, values)?;
+            // n_f A_f / V_L = ±e_axis / s; Psi_I(x_f) = phi_I c(r_I).
             let weight = axis * (sign / s);
-            for (g, v) in gradients.iter_mut().zip(values.iter()) {
-                *g += weight * *v;
+            for k in 0..n {
+                gradients[k] += weight * (values[k] * c.factor(sx[k], sy[k], sz[k]));
             }
         }
     }
