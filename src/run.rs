@@ -142,7 +142,16 @@ pub struct RunResult {
 
 /// Run `scenario` to its end time.
 pub fn run(scenario: &Scenario, options: &RunOptions) -> Result<RunResult, RunError> {
-    let mut sim = Simulation::new(scenario);
+    run_simulation(Simulation::new(scenario), scenario, options)
+}
+
+/// Run an already set-up simulation of `scenario` (e.g. one given a prescribed initial
+/// velocity field) to the scenario's end time.
+pub fn run_simulation(
+    mut sim: Simulation,
+    scenario: &Scenario,
+    options: &RunOptions,
+) -> Result<RunResult, RunError> {
     let mut history = vec![history_row(&sim)];
     let progress = progress_bar(options.quiet);
     let start = Instant::now();

@@ -99,13 +99,27 @@ pub fn values(
 ) -> Result<(), SingularMoment> {
     let mut separations = Separations::default();
     separations.fill(x, nodes, positions);
-    values_at_offset(x, DVec3::ZERO, &separations, kernel, values)
+    let mut padded = vec![0.0; separations.padded_len()];
+    values_at_offset(x, DVec3::ZERO, &separations, kernel, &mut padded)?;
+    values[..nodes.len()].copy_from_slice(&padded[..nodes.len()]);
+    Ok(())
 }
 
+/// Width of the independent partial sums in the moment-matrix loop; rows of separations are
+/// padded to a multiple of it.
+pub const LANES: usize = 8;
+
+/// Separation given to padding entries: far outside any support, so their kernel value is
+/// exactly zero, yet small enough that its square stays finite.
+const FAR: f64 = 1e100;
+
 /// Separations `x_0 - x_k` of candidate nodes from a reference point `x_0`, stored as
-/// struct-of-arrays so that the shape-function loops vectorise.
+/// struct-of-arrays so that the shape-function loops vectorise, padded to a multiple of
+/// [`LANES`] with far-away entries (kernel value zero).
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Separations {
+    /// Number of real (unpadded) entries.
+    pub len: usize,
     /// x components (m).
     pub x: Vec<f64>,
     /// y components (m).
@@ -126,6 +140,16 @@ impl Separations {
             self.y.push(r.y);
             self.z.push(r.z);
         }
+        self.len = nodes.len();
+        let padded = self.padded_len();
+        self.x.resize(padded, FAR);
+        self.y.resize(padded, FAR);
+        self.z.resize(padded, FAR);
+    }
+
+    /// Length of the padded arrays (and of the value buffers the evaluation routines take).
+    pub fn padded_len(&self) -> usize {
+        self.len.div_ceil(LANES) * LANES
     }
 }
 
@@ -151,7 +175,8 @@ impl Correction {
 /// Shape-function values at `x = x_0 + offset` from the separations `x_0 - x_k` of the
 /// candidate nodes from a reference point `x_0` (the node whose smoothing cell is being
 /// integrated). Evaluating several points about one node this way reads the node positions
-/// once. `x` is only used to name the point in an error.
+/// once. `x` is only used to name the point in an error. `values` must hold
+/// [`Separations::padded_len`] entries.
 #[inline]
 pub fn values_at_offset(
     x: DVec3,
@@ -173,7 +198,8 @@ pub fn values_at_offset(
     Ok(())
 }
 
-/// Kernel values `phi_k` at `x = x_0 + offset` (written to `kernel_values`) and the RK
+/// Kernel values `phi_k` at `x = x_0 + offset` (written to `kernel_values`, which must hold
+/// [`Separations::padded_len`] entries; padding entries get zero) and the RK
 /// correction there, from the separations `x_0 - x_k`: the moment-matrix work of
 /// [`values_at_offset`] without the final product, for callers that fold that product into
 /// their own loop.
@@ -217,35 +243,26 @@ fn correction_at_offset_with(
     values: &mut [f64],
 ) -> Result<Correction, SingularMoment> {
     let inv_a = 1.0 / radius;
-    let n = values.len();
-    let (sx, sy, sz) = (
-        &separations.x[..n],
-        &separations.y[..n],
-        &separations.z[..n],
-    );
+    let n = separations.padded_len();
+    let (sx, sy, sz) = (&separations.x, &separations.y, &separations.z);
+    let values = &mut values[..n];
     // The ten distinct entries of the symmetric moment matrix in the scaled basis, summed in
     // `LANES` independent partial sums so that the loop vectorises without reassociating
     // floating-point additions (the order of each partial sum is fixed).
-    const LANES: usize = 8;
     let mut sums = [[0.0f64; LANES]; 10];
     let mut covering = [0usize; LANES];
-    let padded = n.div_ceil(LANES) * LANES;
-    for base in (0..padded).step_by(LANES) {
+    for base in (0..n).step_by(LANES) {
         let mut u = [0.0; LANES];
         let mut v = [0.0; LANES];
         let mut w = [0.0; LANES];
-        let mut inside = [0.0; LANES];
         for l in 0..LANES {
-            // Past the end of the row, lanes evaluate a point outside the support (w = 0).
-            let k = (base + l).min(n - 1);
-            inside[l] = if base + l < n { 1.0 } else { 0.0 };
-            u[l] = (sx[k] + offset.x) * inv_a;
-            v[l] = (sy[k] + offset.y) * inv_a;
-            w[l] = (sz[k] + offset.z) * inv_a;
+            u[l] = (sx[base + l] + offset.x) * inv_a;
+            v[l] = (sy[base + l] + offset.y) * inv_a;
+            w[l] = (sz[base + l] + offset.z) * inv_a;
         }
         let mut phi = [0.0; LANES];
         for l in 0..LANES {
-            phi[l] = inside[l] * profile((u[l] * u[l] + v[l] * v[l] + w[l] * w[l]).sqrt());
+            phi[l] = profile((u[l] * u[l] + v[l] * v[l] + w[l] * w[l]).sqrt());
         }
         for l in 0..LANES {
             let (pu, pv, pw) = (phi[l] * u[l], phi[l] * v[l], phi[l] * w[l]);
@@ -261,11 +278,7 @@ fn correction_at_offset_with(
             sums[9][l] += pw * w[l];
             covering[l] += (phi[l] > 0.0) as usize;
         }
-        for l in 0..LANES {
-            if base + l < n {
-                values[base + l] = phi[l];
-            }
-        }
+        values[base..base + LANES].copy_from_slice(&phi);
     }
     let total = |i: usize| sums[i].iter().sum::<f64>();
     let covering: usize = covering.iter().sum();

@@ -261,6 +261,8 @@ impl Simulation {
     /// Advance one step `t^n -> t^{n+1}`: one call per stage of DESIGN.md §2, each timed.
     pub fn step(&mut self) -> Result<(), StepError> {
         self.timed(Stage::Move, Self::move_nodes);
+        // Chokepoint before the search: a non-finite position must not reach the k-d tree.
+        self.timed(Stage::Measure, Self::check_finite)?;
         self.timed(Stage::Neighbours, Self::rebuild_neighbours);
         self.timed(Stage::ShapeFunctions, Self::build_shape_functions)?;
         self.timed(Stage::Stress, Self::update_stress);
@@ -477,7 +479,8 @@ impl Simulation {
         self.ledger.wall += absorbed;
     }
 
-    /// Stage 9 (chokepoint): every position, velocity and stress must be finite.
+    /// Stage 9 (chokepoint, also run after the move): every position, velocity and stress
+    /// must be finite.
     fn check_finite(&mut self) -> Result<(), StepError> {
         let p = &self.particles;
         let bad = (0..p.len()).into_par_iter().find_first(|&i| {

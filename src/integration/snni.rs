@@ -32,12 +32,13 @@ pub fn node_gradients(
     positions: &[DVec3],
     kernel: &Kernel,
     separations: &mut Separations,
-    values: &mut [f64],
+    values: &mut Vec<f64>,
     gradients: &mut [DVec3],
 ) -> Result<(), SingularMoment> {
     let s = volume.cbrt();
     separations.fill(x_node, row, positions);
     gradients.fill(DVec3::ZERO);
+    values.resize(separations.padded_len(), 0.0);
     let n = row.len();
     let (sx, sy, sz) = (
         &separations.x[..n],

@@ -1,0 +1,158 @@
+//! The command line as a user meets it: `check` reports the cost of a run, `run` writes its
+//! outputs, bad input gets one clear message and a non-zero exit (never a panic), and
+//! non-finite state stops the run naming the step, body and particle.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use slrkpm::run::{run_simulation, RunError, RunOptions};
+use slrkpm::scenario::load;
+use slrkpm::solver::{Simulation, StepError};
+
+fn slrkpm(args: &[&str]) -> (i32, String, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_slrkpm"))
+        .args(args)
+        .output()
+        .expect("the binary runs");
+    (
+        out.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+fn scratch(name: &str) -> PathBuf {
+    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join(name);
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).expect("scratch dir");
+    dir
+}
+
+/// `check` prints nodes per body, first time step, steps and memory, and runs nothing.
+#[test]
+fn check_reports_cost() {
+    let (code, out, err) = slrkpm(&["check", "scenarios/taylor_bar.ron"]);
+    assert_eq!(code, 0, "{err}");
+    assert!(out.contains("body 'bar': 30104 nodes"), "{out}");
+    assert!(out.contains("first time step:"), "{out}");
+    assert!(out.contains("steps to end time"), "{out}");
+    assert!(out.contains("estimated memory:"), "{out}");
+    let (code, out, _) = slrkpm(&[
+        "check",
+        "scenarios/taylor_bar.ron",
+        "--set",
+        "bodies[bar].spacing=0.00065",
+    ]);
+    assert_eq!(code, 0);
+    assert!(out.contains("3456 nodes"), "{out}");
+}
+
+/// A short run writes summary.json and history.csv with the promised fields.
+#[test]
+fn run_writes_summary_and_history() {
+    let dir = scratch("cli_run");
+    let (code, out, err) = slrkpm(&[
+        "run",
+        "scenarios/taylor_bar_coarse.ron",
+        "--out",
+        dir.to_str().unwrap(),
+        "--set",
+        "end_time=2e-6",
+        "--threads",
+        "1",
+        "--quiet",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    assert!(out.contains("height"), "{out}");
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(summary["status"], "completed");
+    assert_eq!(summary["threads"], 1);
+    assert_eq!(summary["nodes"], 3456);
+    for key in ["wall_seconds", "node_steps_per_second", "simulated_time"] {
+        assert!(summary[key].as_f64().unwrap() > 0.0, "{key}");
+    }
+    for stage in ["neighbours", "shape_functions", "stress", "internal_force"] {
+        assert!(
+            summary["stage_seconds"][stage].as_f64().is_some(),
+            "{stage}"
+        );
+    }
+    let bar = &summary["metrics"]["bar"];
+    assert!(
+        bar["height_cm"].as_f64().unwrap() < 2.346 && bar["radius_cm"].as_f64().unwrap() > 0.391
+    );
+    let history = std::fs::read_to_string(dir.join("history.csv")).unwrap();
+    let mut lines = history.lines();
+    assert!(lines
+        .next()
+        .unwrap()
+        .starts_with("time_s,height_m,radius_m,kinetic_J"));
+    let first: Vec<f64> = lines
+        .next()
+        .unwrap()
+        .split(',')
+        .map(|x| x.parse().unwrap())
+        .collect();
+    // At t = 0 the metrics equal the geometry (2.346 cm, 0.391 cm).
+    assert_eq!(first[0], 0.0);
+    assert!((first[1] - 0.02346).abs() < 1e-12 && (first[2] - 0.00391).abs() < 1e-12);
+    assert!(lines.count() >= 2);
+}
+
+/// Bad input: one message naming file and place, exit code 1, no panic.
+#[test]
+fn bad_input_gets_one_clear_error() {
+    let dir = scratch("cli_bad");
+    let file = dir.join("broken.ron");
+    std::fs::write(&file, "Scenario(\n  name: \"x\",\n  end_time: ,\n)").unwrap();
+    let (code, _, err) = slrkpm(&["check", file.to_str().unwrap()]);
+    assert_eq!(code, 1);
+    assert!(err.contains("broken.ron:3:"), "{err}");
+    assert!(!err.contains("panicked"), "{err}");
+    let (code, _, err) = slrkpm(&[
+        "run",
+        "scenarios/taylor_bar_coarse.ron",
+        "--set",
+        "bodies[bar].material.poisson_ratio=0.5",
+    ]);
+    assert_eq!(code, 1);
+    assert!(err.contains("poisson_ratio"), "{err}");
+    let (code, _, err) = slrkpm(&["run", "no/such/file.ron"]);
+    assert_eq!(code, 1);
+    assert!(err.contains("no/such/file.ron"), "{err}");
+}
+
+/// A NaN in the state stops the run at the first step with the body and particle named,
+/// and the summary so far is written with status `failed`.
+#[test]
+fn non_finite_state_stops_the_run_naming_the_particle() {
+    let scenario = load(Path::new("scenarios/taylor_bar_coarse.ron"), &[]).unwrap();
+    let mut sim = Simulation::new(&scenario);
+    sim.particles.velocity[1234] = glam::DVec3::new(f64::NAN, 0.0, 0.0);
+    let dir = scratch("cli_nan");
+    let options = RunOptions {
+        out_dir: Some(dir.clone()),
+        quiet: true,
+    };
+    match run_simulation(sim, &scenario, &options) {
+        Err(RunError::Step { error, summary }) => {
+            match &error {
+                StepError::NonFinite {
+                    body,
+                    particle,
+                    step,
+                    ..
+                } => {
+                    assert_eq!((body.as_str(), *particle, *step), ("bar", 1234, 1));
+                }
+                other => panic!("unexpected error {other}"),
+            }
+            assert!(error.to_string().contains("step 1"));
+            assert_eq!(summary.status, "failed");
+        }
+        other => panic!("expected a failure, got {other:?}"),
+    }
+    let written = std::fs::read_to_string(dir.join("summary.json")).unwrap();
+    assert!(written.contains("\"failed\"") && written.contains("particle 1234"));
+}
