@@ -1,5 +1,6 @@
 //! Cost of the step's dominant stages and of one whole step (DESIGN.md §5), on the Taylor
-//! bar at the coarse (3,456 nodes) and paper (30,104 nodes) resolutions, for DNI and SNNI.
+//! bar at about 4 k nodes (spacing 0.65 mm: 3,456 nodes) and at the paper's resolution
+//! (`taylor_bar.ron`: 30,104 nodes), for DNI and SNNI.
 //! Throughput is reported per node (node-steps per second).
 
 use std::path::Path;
@@ -10,14 +11,14 @@ use slrkpm::solver::Simulation;
 
 fn bars() -> Vec<(&'static str, &'static str, Simulation)> {
     let mut out = Vec::new();
-    for (label, file) in [
-        ("4k", "scenarios/taylor_bar_coarse.ron"),
-        ("30k", "scenarios/taylor_bar.ron"),
-    ] {
+    for (label, spacing) in [("4k", "0.00065"), ("30k", "0.00033")] {
         for integration in ["Snni", "Dni"] {
             let scenario = load(
-                Path::new(file),
-                &[format!("discretisation.integration={integration}")],
+                Path::new("scenarios/taylor_bar.ron"),
+                &[
+                    format!("discretisation.integration={integration}"),
+                    format!("bodies[bar].spacing={spacing}"),
+                ],
             )
             .expect("the Taylor bar scenarios are valid");
             let mut sim = Simulation::new(&scenario);

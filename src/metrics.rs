@@ -22,14 +22,17 @@ pub struct CylinderMetrics {
     pub height_centres: f64,
     /// The same from the centres alone, `((x_max - x_min) + (y_max - y_min)) / 4`.
     pub radius_centres: f64,
+    /// Largest distance of a face node's centre from the initial axis, plus half the
+    /// in-plane lattice step: sensitive to single nodes pushed out of the face.
+    pub radius_max: f64,
 }
 
 /// Metrics of body `body` if its shape is a cylinder (axis along +z). The impact face is
 /// the layer of nodes within half a lattice step of the lowest node.
 pub fn cylinder_metrics(particles: &Particles, body: &Body) -> Option<CylinderMetrics> {
-    if !matches!(body.shape, Shape::Cylinder { .. }) {
+    let Shape::Cylinder { base_centre, .. } = body.shape else {
         return None;
-    }
+    };
     let x = &particles.position[body.nodes.clone()];
     let (z_min, z_max) = x
         .iter()
@@ -44,6 +47,13 @@ pub fn cylinder_metrics(particles: &Particles, body: &Body) -> Option<CylinderMe
             (lo.min(p.truncate()), hi.max(p.truncate()))
         });
     let extent = hi - lo;
+    let axis = base_centre.truncate();
+    let radius_max = x
+        .iter()
+        .filter(|p| p.z <= z_min + 0.5 * s.z)
+        .map(|p| (p.truncate() - axis).length())
+        .fold(0.0, f64::max)
+        + 0.25 * (s.x + s.y);
     let radius_centres = 0.25 * (extent.x + extent.y);
     let height_centres = z_max - z_min;
     Some(CylinderMetrics {
@@ -51,5 +61,6 @@ pub fn cylinder_metrics(particles: &Particles, body: &Body) -> Option<CylinderMe
         radius: radius_centres + 0.25 * (s.x + s.y),
         height_centres,
         radius_centres,
+        radius_max,
     })
 }

@@ -40,12 +40,15 @@ pub struct HistoryRow {
 pub struct BodyMetricsCm {
     /// Final height (cm): extent of centres plus one spacing.
     pub height_cm: f64,
-    /// Impact-face radius (cm): largest centre radius plus half a spacing.
+    /// Impact-face radius (cm): x and y extents of the face nodes plus half a lattice step
+    /// each side, averaged and halved.
     pub radius_cm: f64,
     /// Extent of particle centres (cm).
     pub height_centres_cm: f64,
-    /// Largest particle-centre radius on the face (cm).
+    /// Impact-face radius from the particle-centre extents alone (cm).
     pub radius_centres_cm: f64,
+    /// Largest face-node distance from the axis plus half a step (cm).
+    pub radius_max_cm: f64,
 }
 
 impl From<CylinderMetrics> for BodyMetricsCm {
@@ -55,6 +58,7 @@ impl From<CylinderMetrics> for BodyMetricsCm {
             radius_cm: m.radius * 100.0,
             height_centres_cm: m.height_centres * 100.0,
             radius_centres_cm: m.radius_centres * 100.0,
+            radius_max_cm: m.radius_max * 100.0,
         }
     }
 }

@@ -68,7 +68,7 @@ fn run_writes_summary_and_history() {
         serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
     assert_eq!(summary["status"], "completed");
     assert_eq!(summary["threads"], 1);
-    assert_eq!(summary["nodes"], 3456);
+    assert_eq!(summary["nodes"], 8460);
     for key in ["wall_seconds", "node_steps_per_second", "simulated_time"] {
         assert!(summary[key].as_f64().unwrap() > 0.0, "{key}");
     }

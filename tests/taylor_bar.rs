@@ -1,5 +1,5 @@
 //! Rung 6 of the verification ladder (DESIGN.md §4): the coarse aluminium Taylor bar
-//! (`scenarios/taylor_bar_coarse.ron`, 3,456 nodes) against the seed's Table 2 and against
+//! (`scenarios/taylor_bar_coarse.ron`, 8,460 nodes) against the seed's Table 2 and against
 //! conservation of energy.
 //!
 //! References: final height 1.651 cm (Wilkins & Guinan 1973 experiment; the seed's
