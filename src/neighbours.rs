@@ -203,17 +203,31 @@ impl VerletSearch {
         self.filter(points, groups, out);
     }
 
-    /// Whether every pair closer than a group's radius now is among the candidates: a pair
-    /// at distance `d < r` now was at most `d + 2 max|dx|` apart at the last search.
+    /// Whether every pair closer than a group's radius now is among the candidates. With `u`
+    /// the displacements since the last search and any common translation `T`, a pair's
+    /// distance changed by at most `|u_i - u_j| <= 2 max_k |u_k - T|`; `T` is the midpoint of
+    /// the displacements' bounding box, so that a body in free flight does not use up the
+    /// skin.
     fn candidates_cover(&self, points: &[DVec3], groups: &[SearchGroup]) -> bool {
         if self.reference.len() != points.len() || self.candidate_radii.len() != groups.len() {
             return false;
         }
         groups.iter().zip(&self.candidate_radii).all(|(g, &rc)| {
-            let max_move2 = points[g.nodes.clone()]
+            let now = &points[g.nodes.clone()];
+            let then = &self.reference[g.nodes.clone()];
+            let (lo, hi) = now
                 .par_iter()
-                .zip(&self.reference[g.nodes.clone()])
-                .map(|(x, x0)| x.distance_squared(*x0))
+                .zip(then)
+                .map(|(x, x0)| (*x - *x0, *x - *x0))
+                .reduce(
+                    || (DVec3::INFINITY, DVec3::NEG_INFINITY),
+                    |a, b| (a.0.min(b.0), a.1.max(b.1)),
+                );
+            let translation = 0.5 * (lo + hi);
+            let max_move2 = now
+                .par_iter()
+                .zip(then)
+                .map(|(x, x0)| (*x - *x0 - translation).length_squared())
                 .reduce(|| 0.0, f64::max);
             g.radius + 2.0 * max_move2.sqrt() < rc
         })
@@ -344,8 +358,11 @@ mod tests {
             slow.build_brute_force(&points, &groups);
             assert_eq!(fast.offsets, slow.offsets, "step {step}");
             assert_eq!(sorted_rows(&fast), sorted_rows(&slow), "step {step}");
+            // A common drift (which alone must not trigger a search) plus random moves.
+            let drift = DVec3::new(0.05, -0.02, 0.01);
             for p in &mut points {
-                *p += (DVec3::new(lcg(&mut seed), lcg(&mut seed), lcg(&mut seed)) - 0.5) * 0.004;
+                *p += drift
+                    + (DVec3::new(lcg(&mut seed), lcg(&mut seed), lcg(&mut seed)) - 0.5) * 0.004;
             }
         }
         assert!(

@@ -298,6 +298,10 @@ impl Simulation {
 
     /// Stage 2: exact fixed-radius neighbour rows per body in the current configuration, with
     /// the radius the integration scheme needs (k-d tree candidates with a Verlet skin).
+    ///
+    /// This is the seam for domain decomposition (DESIGN.md §6): with particles spread over
+    /// ranks, the ghost layer one search radius thick is exchanged just before this search,
+    /// and every later stage reads neighbours only through these rows.
     pub fn rebuild_neighbours(&mut self) {
         let kind = self.discretisation.integration;
         let groups: Vec<SearchGroup> = self
