@@ -6,6 +6,7 @@
 use std::path::Path;
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
+use slrkpm::neighbours::NeighbourList;
 use slrkpm::scenario::load;
 use slrkpm::solver::Simulation;
 
@@ -38,6 +39,13 @@ fn stages(c: &mut Criterion) {
     for (label, integration, mut sim) in bars() {
         group.throughput(Throughput::Elements(sim.nodes() as u64));
         let id = |stage: &str| BenchmarkId::new(format!("{stage}/{integration}"), label);
+        // A fresh k-d tree search at the scheme's radius, and the solver's neighbour stage
+        // (Verlet candidates filtered; here the candidates stay valid, so no new search).
+        let groups = sim.search_groups();
+        let mut list = NeighbourList::default();
+        group.bench_function(id("kdtree_search"), |b| {
+            b.iter(|| list.build(&sim.particles.position, &groups))
+        });
         group.bench_function(id("neighbours"), |b| b.iter(|| sim.rebuild_neighbours()));
         group.bench_function(id("shape_functions"), |b| {
             b.iter(|| sim.build_shape_functions().expect("shape functions build"))

@@ -107,6 +107,9 @@ pub struct Summary {
     pub stage_seconds: BTreeMap<String, f64>,
     /// Neighbour pairs in the last list (mean per node).
     pub mean_neighbours: f64,
+    /// Steps whose neighbour stage ran a k-d tree search (the others filtered the Verlet
+    /// candidates).
+    pub neighbour_searches: u64,
     /// Cylinder (Taylor-bar) metrics per body.
     pub metrics: BTreeMap<String, BodyMetricsCm>,
     /// Energy balance.
@@ -266,6 +269,7 @@ fn summarise(
             .map(|(n, s)| (n.to_string(), s))
             .collect(),
         mean_neighbours: sim.neighbour_pairs() as f64 / sim.nodes().max(1) as f64,
+        neighbour_searches: sim.neighbour_searches(),
         metrics: sim
             .bodies
             .iter()

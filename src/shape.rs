@@ -260,9 +260,19 @@ fn correction_at_offset_with(
             v[l] = (sy[base + l] + offset.y) * inv_a;
             w[l] = (sz[base + l] + offset.z) * inv_a;
         }
+        let mut z2 = [0.0; LANES];
+        for l in 0..LANES {
+            z2[l] = u[l] * u[l] + v[l] * v[l] + w[l] * w[l];
+        }
+        // Rows are sorted by node index, so a chunk is a spatially compact run of nodes and
+        // often lies wholly outside the support: it then adds nothing.
+        if z2.iter().all(|&z| z >= 1.0) {
+            values[base..base + LANES].fill(0.0);
+            continue;
+        }
         let mut phi = [0.0; LANES];
         for l in 0..LANES {
-            phi[l] = profile((u[l] * u[l] + v[l] * v[l] + w[l] * w[l]).sqrt());
+            phi[l] = profile(z2[l].sqrt());
         }
         for l in 0..LANES {
             let (pu, pv, pw) = (phi[l] * u[l], phi[l] * v[l], phi[l] * w[l]);

@@ -258,6 +258,11 @@ impl Simulation {
         self.neighbours.pairs()
     }
 
+    /// k-d tree candidate searches so far (the other steps filter the candidates).
+    pub fn neighbour_searches(&self) -> u64 {
+        self.search.searches
+    }
+
     /// Advance one step `t^n -> t^{n+1}`: one call per stage of DESIGN.md §2, each timed.
     pub fn step(&mut self) -> Result<(), StepError> {
         self.timed(Stage::Move, Self::move_nodes);
@@ -303,9 +308,15 @@ impl Simulation {
     /// ranks, the ghost layer one search radius thick is exchanged just before this search,
     /// and every later stage reads neighbours only through these rows.
     pub fn rebuild_neighbours(&mut self) {
+        let groups = self.search_groups();
+        self.search
+            .update(&self.particles.position, &groups, &mut self.neighbours);
+    }
+
+    /// One search group per body, with the radius its integration scheme needs now.
+    pub fn search_groups(&self) -> Vec<SearchGroup> {
         let kind = self.discretisation.integration;
-        let groups: Vec<SearchGroup> = self
-            .bodies
+        self.bodies
             .iter()
             .map(|body| {
                 let max_volume = self.particles.volume[body.nodes.clone()]
@@ -316,9 +327,7 @@ impl Simulation {
                     radius: integration::search_radius(kind, body, max_volume.cbrt()),
                 }
             })
-            .collect();
-        self.search
-            .update(&self.particles.position, &groups, &mut self.neighbours);
+            .collect()
     }
 
     /// Stage 3: semi-Lagrangian RK shape functions at the evaluation points of the nodal
