@@ -5,7 +5,7 @@
 
 use std::path::Path;
 
-use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
+use criterion::{criterion_group, criterion_main, BatchSize, BenchmarkId, Criterion, Throughput};
 use slrkpm::neighbours::NeighbourList;
 use slrkpm::scenario::load;
 use slrkpm::solver::Simulation;
@@ -37,6 +37,7 @@ fn stages(c: &mut Criterion) {
     let mut group = c.benchmark_group("taylor_bar");
     group.sample_size(10);
     for (label, integration, mut sim) in bars() {
+        let prepared = sim.clone();
         group.throughput(Throughput::Elements(sim.nodes() as u64));
         let id = |stage: &str| BenchmarkId::new(format!("{stage}/{integration}"), label);
         // A fresh k-d tree search at the scheme's radius, and the solver's neighbour stage
@@ -50,8 +51,14 @@ fn stages(c: &mut Criterion) {
         group.bench_function(id("shape_functions"), |b| {
             b.iter(|| sim.build_shape_functions().expect("shape functions build"))
         });
+        // Every timed step starts from the same state (a clone made outside the timing), so
+        // the bench never runs the bar further than its first steps.
         group.bench_function(id("step"), |b| {
-            b.iter(|| sim.step().expect("the step succeeds"))
+            b.iter_batched(
+                || prepared.clone(),
+                |mut s| s.step().expect("the step succeeds"),
+                BatchSize::LargeInput,
+            )
         });
     }
     group.finish();

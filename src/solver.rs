@@ -158,7 +158,7 @@ pub enum StepError {
 }
 
 /// A simulation: particles, bodies, discretisation, boundaries, and the loop's state.
-#[derive(Debug)]
+#[derive(Clone, Debug)]
 pub struct Simulation {
     /// Node state.
     pub particles: Particles,
