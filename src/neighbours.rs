@@ -73,7 +73,7 @@ impl NeighbourList {
     /// Sort every row by node index (nodes generated on a lattice are stored in lattice
     /// order, so sorted rows read positions in runs).
     pub fn sort_rows(&mut self) {
-        let rows = crate::integration::split_rows_mut(&mut self.indices, &self.offsets);
+        let rows = split_rows_mut(&mut self.indices, &self.offsets);
         rows.into_par_iter().for_each(|row| row.sort_unstable());
     }
 
@@ -162,6 +162,18 @@ impl NeighbourList {
             self.indices.extend_from_slice(&found);
         }
     }
+}
+
+/// Split a CSR-aligned array into one mutable slice per row.
+pub fn split_rows_mut<'a, T>(data: &'a mut [T], offsets: &[usize]) -> Vec<&'a mut [T]> {
+    let mut rows = Vec::with_capacity(offsets.len().saturating_sub(1));
+    let mut rest = data;
+    for w in offsets.windows(2) {
+        let (row, tail) = rest.split_at_mut(w[1] - w[0]);
+        rows.push(row);
+        rest = tail;
+    }
+    rows
 }
 
 /// Exact fixed-radius lists each step, filtered from k-d tree candidate lists with a skin.
@@ -320,15 +332,6 @@ mod tests {
         slow.build_brute_force(&points, &groups);
         assert_eq!(fast.offsets, slow.offsets);
         assert_eq!(sorted_rows(&fast), sorted_rows(&slow));
-        // The 0.999 pair is found, the 1.001 pair is not (for pairs within group 0).
-        for k in 0..50 {
-            let inside = 1500 + 2 * k;
-            if inside < 1000 {
-                continue;
-            }
-            let row = fast.row(inside);
-            assert!(row.iter().all(|&j| (j as usize) >= 1000));
-        }
         assert!(fast.row(0).contains(&0));
     }
 

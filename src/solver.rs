@@ -186,7 +186,12 @@ pub struct Simulation {
     search: VerletSearch,
     gradients: Vec<DVec3>,
     force: Vec<DVec3>,
+    force_parts: Vec<Vec<DVec3>>,
 }
+
+/// Number of partial force arrays of the internal-force scatter (fixed, not the thread
+/// count, so that results do not depend on the number of threads).
+pub const FORCE_TASKS: usize = 8;
 
 impl Simulation {
     /// Generate the particles of every body of a (validated) scenario and set up the loop.
@@ -242,6 +247,7 @@ impl Simulation {
             search: VerletSearch::default(),
             gradients: Vec::new(),
             force: Vec::new(),
+            force_parts: Vec::new(),
         };
         sim.dt = sim.stable_time_step();
         sim.initial_kinetic = sim.energies().kinetic;
@@ -388,20 +394,22 @@ impl Simulation {
     }
 
     /// Stage 5: `f_I = sum_L B_I(x_L)^T sigma_L V_L`, scattered from the rows of `L` into
-    /// per-task force arrays that are then summed.
+    /// [`FORCE_TASKS`] per-task arrays (reused from step to step) that are then summed in a
+    /// fixed order, so the force is bitwise the same whatever the number of threads.
     fn internal_force(&mut self) {
         let n = self.nodes();
         let p = &self.particles;
         let neighbours = &self.neighbours;
         let gradients = &self.gradients;
-        let tasks = rayon::current_num_threads().max(1) * 2;
-        let chunk = n.div_ceil(tasks).max(1);
-        let starts: Vec<usize> = (0..n).step_by(chunk).collect();
-        let force = starts
-            .into_par_iter()
-            .map(|start| {
-                let mut f = vec![DVec3::ZERO; n];
-                for node in start..(start + chunk).min(n) {
+        let chunk = n.div_ceil(FORCE_TASKS).max(1);
+        self.force_parts.resize(FORCE_TASKS, Vec::new());
+        self.force_parts
+            .par_iter_mut()
+            .enumerate()
+            .for_each(|(task, f)| {
+                f.clear();
+                f.resize(n, DVec3::ZERO);
+                for node in (task * chunk).min(n)..((task + 1) * chunk).min(n) {
                     let sv = p.stress[node] * p.volume[node];
                     for (&j, g) in neighbours
                         .row(node)
@@ -411,14 +419,12 @@ impl Simulation {
                         f[j as usize] += sv * *g;
                     }
                 }
-                f
-            })
-            .reduce_with(|mut a, b| {
-                a.iter_mut().zip(&b).for_each(|(x, y)| *x += *y);
-                a
-            })
-            .unwrap_or_default();
-        self.force = force;
+            });
+        let parts = &self.force_parts;
+        self.force.resize(n, DVec3::ZERO);
+        self.force.par_iter_mut().enumerate().for_each(|(i, f)| {
+            *f = parts.iter().map(|part| part[i]).sum();
+        });
     }
 
     /// Stage 6: `dt = cfl * min_L (V_L^(1/3) / c_L)` with `c = sqrt((K + 4G/3) / rho)` at the
@@ -558,7 +564,7 @@ impl Simulation {
 impl Simulation {
     /// Estimated peak memory of a run (bytes): node state, neighbour rows with their
     /// per-pair gradients (the search ball of each body's scheme on its lattice), and the
-    /// per-task force arrays.
+    /// per-task force arrays, the Verlet candidate rows and their reference positions.
     pub fn estimated_memory_bytes(&self) -> usize {
         let node_state = std::mem::size_of::<DVec3>() * 4
             + std::mem::size_of::<DMat3>()
@@ -574,9 +580,10 @@ impl Simulation {
                 ball * b.nodes.len() as f64
             })
             .sum();
-        let tasks = rayon::current_num_threads() * 2;
-        self.nodes() * (node_state + tasks * std::mem::size_of::<DVec3>())
+        let candidates = pairs * (1.0 + crate::neighbours::SKIN_FRACTION).powi(3);
+        self.nodes() * (node_state + (FORCE_TASKS + 1) * std::mem::size_of::<DVec3>())
             + (pairs as usize) * per_pair
+            + (candidates as usize) * std::mem::size_of::<u32>()
     }
 }
 

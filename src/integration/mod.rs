@@ -18,7 +18,7 @@ pub mod snni;
 use glam::DVec3;
 use rayon::prelude::*;
 
-use crate::neighbours::NeighbourList;
+use crate::neighbours::{split_rows_mut, NeighbourList};
 use crate::particles::{Body, Particles};
 use crate::scenario::IntegrationKind;
 use crate::shape::{Separations, SingularMoment};
@@ -83,16 +83,4 @@ pub fn gradient_operator(
             result.map_err(|cause| ShapeFailure { node, cause })
         },
     )
-}
-
-/// Split a CSR-aligned array into one mutable slice per row.
-pub fn split_rows_mut<'a, T>(data: &'a mut [T], offsets: &[usize]) -> Vec<&'a mut [T]> {
-    let mut rows = Vec::with_capacity(offsets.len().saturating_sub(1));
-    let mut rest = data;
-    for w in offsets.windows(2) {
-        let (row, tail) = rest.split_at_mut(w[1] - w[0]);
-        rows.push(row);
-        rest = tail;
-    }
-    rows
 }
