@@ -98,7 +98,8 @@ mod tests {
     use super::*;
 
     /// The profiles are continuous with continuous first derivative at the knots and vanish
-    /// with zero slope at the support edge (B-spline smoothness, C2 for both).
+    /// with zero slope at the support edge (C1 checked here; both B-splines are C2 or
+    /// smoother).
     #[test]
     fn profiles_are_smooth_at_knots() {
         for kind in [KernelKind::CubicBSpline, KernelKind::QuarticBSpline] {

@@ -1,6 +1,6 @@
 //! `slrkpm`: run or check an SL-RKPM scenario.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use anyhow::Context;
@@ -68,14 +68,16 @@ fn real_main() -> anyhow::Result<()> {
             threads,
             quiet,
         } => {
-            let scenario = scenario::load(&file, &overrides)?;
             if let Some(n) = threads {
                 rayon::ThreadPoolBuilder::new()
                     .num_threads(n)
                     .build_global()
                     .context("cannot set up the thread pool")?;
             }
-            let out = out.unwrap_or_else(|| PathBuf::from("out").join(&scenario.name));
+            let scenario = scenario::load(&file, &overrides)?;
+            check_discretisation(&file, &mut Simulation::new(&scenario))?;
+            let out = out.unwrap_or_else(|| PathBuf::from("out").join(file_name(&scenario.name)));
+            prepare_output_dir(&out)?;
             let options = RunOptions {
                 out_dir: Some(out.clone()),
                 quiet,
@@ -110,7 +112,8 @@ fn real_main() -> anyhow::Result<()> {
         }
         Command::Check { file, overrides } => {
             let scenario = scenario::load(&file, &overrides)?;
-            let sim = Simulation::new(&scenario);
+            let mut sim = Simulation::new(&scenario);
+            check_discretisation(&file, &mut sim)?;
             println!("{}: valid", file.display());
             for body in &sim.bodies {
                 println!("  body '{}': {} nodes", body.name, body.nodes.len());
@@ -129,4 +132,46 @@ fn real_main() -> anyhow::Result<()> {
             Ok(())
         }
     }
+}
+
+/// Reject, with the file and field named, a discretisation whose shape functions cannot be
+/// built in the initial configuration.
+fn check_discretisation(file: &Path, sim: &mut Simulation) -> anyhow::Result<()> {
+    sim.check_initial_discretisation().map_err(|e| {
+        anyhow::anyhow!(
+            "{}: discretisation.support: the initial configuration cannot carry a linear RK \
+             basis: {e}; increase the support or refine the spacing",
+            file.display()
+        )
+    })
+}
+
+/// A scenario name made safe as a directory name under `out/`.
+fn file_name(name: &str) -> String {
+    let safe: String = name
+        .chars()
+        .map(|c| {
+            if c.is_ascii_alphanumeric() || c == '-' || c == '_' {
+                c
+            } else {
+                '_'
+            }
+        })
+        .collect();
+    if safe.is_empty() {
+        "scenario".into()
+    } else {
+        safe
+    }
+}
+
+/// Create the output directory and make sure it is writable before the run starts.
+fn prepare_output_dir(dir: &Path) -> anyhow::Result<()> {
+    std::fs::create_dir_all(dir)
+        .with_context(|| format!("cannot create output directory {}", dir.display()))?;
+    let probe = dir.join(".slrkpm-write-test");
+    std::fs::write(&probe, b"")
+        .with_context(|| format!("output directory {} is not writable", dir.display()))?;
+    let _ = std::fs::remove_file(probe);
+    Ok(())
 }

@@ -22,8 +22,8 @@ pub struct CylinderMetrics {
     pub height_centres: f64,
     /// The same from the centres alone, `((x_max - x_min) + (y_max - y_min)) / 4`.
     pub radius_centres: f64,
-    /// Largest distance of a face node's centre from the initial axis, plus half the
-    /// in-plane lattice step: sensitive to single nodes pushed out of the face.
+    /// Largest distance of any node's centre from the initial axis, plus half the in-plane
+    /// lattice step: includes rim nodes lifted off the face, and single nodes pushed out.
     pub radius_max: f64,
 }
 
@@ -50,7 +50,6 @@ pub fn cylinder_metrics(particles: &Particles, body: &Body) -> Option<CylinderMe
     let axis = base_centre.truncate();
     let radius_max = x
         .iter()
-        .filter(|p| p.z <= z_min + 0.5 * s.z)
         .map(|p| (p.truncate() - axis).length())
         .fold(0.0, f64::max)
         + 0.25 * (s.x + s.y);

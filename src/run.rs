@@ -38,7 +38,7 @@ pub struct HistoryRow {
 /// Metrics of one body, in centimetres as the Taylor-bar literature reports them.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
 pub struct BodyMetricsCm {
-    /// Final height (cm): extent of centres plus one spacing.
+    /// Final height (cm): extent of centres plus one lattice step.
     pub height_cm: f64,
     /// Impact-face radius (cm): x and y extents of the face nodes plus half a lattice step
     /// each side, averaged and halved.
@@ -47,7 +47,7 @@ pub struct BodyMetricsCm {
     pub height_centres_cm: f64,
     /// Impact-face radius from the particle-centre extents alone (cm).
     pub radius_centres_cm: f64,
-    /// Largest face-node distance from the axis plus half a step (cm).
+    /// Largest node distance from the axis plus half a step (cm).
     pub radius_max_cm: f64,
 }
 
@@ -164,16 +164,17 @@ pub fn run_simulation(
     let start = Instant::now();
     let mut next_output = scenario.output_interval;
     let mut failure = None;
-    while sim.time < scenario.end_time {
-        // Do not overshoot the end time by more than a sliver.
-        sim.dt = sim.dt.min(scenario.end_time - sim.time).max(1e-3 * sim.dt);
+    // The solver shortens the last step to land on the end time; stop within a sliver of it.
+    while scenario.end_time - sim.time > 1e-9 * sim.dt {
         if let Err(e) = sim.step() {
             failure = Some(e);
             break;
         }
-        if sim.time >= next_output || sim.time >= scenario.end_time {
+        let last = scenario.end_time - sim.time <= 1e-9 * sim.dt;
+        if sim.time >= next_output || last {
             history.push(history_row(&sim));
-            next_output += scenario.output_interval;
+            next_output =
+                ((sim.time / scenario.output_interval).floor() + 1.0) * scenario.output_interval;
             let elapsed = start.elapsed().as_secs_f64();
             progress.set_position((1000.0 * sim.time / scenario.end_time) as u64);
             progress.set_message(format!(

@@ -57,7 +57,7 @@ pub enum Basis {
 pub enum IntegrationKind {
     /// Direct nodal integration.
     Dni,
-    /// Stabilised conforming (smoothed) nodal integration.
+    /// Stabilised non-conforming (smoothed) nodal integration.
     Snni,
 }
 

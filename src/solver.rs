@@ -122,13 +122,13 @@ pub struct Energies {
 /// Why a step could not be completed.
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
 pub enum StepError {
-    /// A position, velocity or stress became NaN or infinite.
+    /// A position, velocity or stress became NaN or infinite, or a volume non-positive.
     #[error(
         "non-finite {field} at step {step} (t = {time:.6e} s) in body '{body}', particle {particle} \
          (global node {node})"
     )]
     NonFinite {
-        /// `position`, `velocity` or `stress`.
+        /// `position`, `velocity`, `stress` or `volume`.
         field: &'static str,
         /// Step number.
         step: u64,
@@ -170,6 +170,8 @@ pub struct Simulation {
     pub boundaries: Vec<Boundary>,
     /// Courant number.
     pub cfl: f64,
+    /// Simulated end time (s): the last step is shortened to land on it.
+    pub end_time: f64,
     /// Current simulated time `t^n` (s).
     pub time: f64,
     /// Steps taken.
@@ -237,6 +239,7 @@ impl Simulation {
             discretisation: scenario.discretisation,
             boundaries,
             cfl: scenario.cfl,
+            end_time: scenario.end_time,
             time: 0.0,
             step: 0,
             dt: 0.0,
@@ -249,7 +252,7 @@ impl Simulation {
             force: Vec::new(),
             force_parts: Vec::new(),
         };
-        sim.dt = sim.stable_time_step();
+        sim.dt = sim.next_time_step();
         sim.initial_kinetic = sim.energies().kinetic;
         sim
     }
@@ -262,6 +265,14 @@ impl Simulation {
     /// Neighbour pairs stored in the last rebuild.
     pub fn neighbour_pairs(&self) -> usize {
         self.neighbours.pairs()
+    }
+
+    /// Build the neighbour lists and shape functions of the initial configuration, so that a
+    /// discretisation that cannot work (a support too small for the lattice, a body one layer
+    /// thick) is reported before anything runs. The state is not changed.
+    pub fn check_initial_discretisation(&mut self) -> Result<(), StepError> {
+        self.rebuild_neighbours();
+        self.build_shape_functions()
     }
 
     /// k-d tree candidate searches so far (the other steps filter the candidates).
@@ -279,7 +290,7 @@ impl Simulation {
         self.timed(Stage::Stress, Self::update_stress);
         self.timed(Stage::InternalForce, Self::internal_force);
         let dt_previous = self.dt;
-        self.timed(Stage::TimeStep, |s| s.dt = s.stable_time_step());
+        self.timed(Stage::TimeStep, |s| s.dt = s.next_time_step());
         self.timed(Stage::UpdateVelocity, |s| {
             s.update_velocity(0.5 * (dt_previous + s.dt))
         });
@@ -427,7 +438,19 @@ impl Simulation {
         });
     }
 
-    /// Stage 6: `dt = cfl * min_L (V_L^(1/3) / c_L)` with `c = sqrt((K + 4G/3) / rho)` at the
+    /// Stage 6: the stable step, shortened so as not to pass the end time (and so that the
+    /// velocity update, which uses it, stays consistent with the move that follows).
+    fn next_time_step(&self) -> f64 {
+        let stable = self.stable_time_step();
+        let remaining = self.end_time - self.time;
+        if remaining > 1e-9 * stable {
+            stable.min(remaining)
+        } else {
+            stable
+        }
+    }
+
+    /// `dt = cfl * min_L (V_L^(1/3) / c_L)` with `c = sqrt((K + 4G/3) / rho)` at the
     /// current density `rho = m / V` (DESIGN.md §2.9).
     pub fn stable_time_step(&self) -> f64 {
         let p = &self.particles;
@@ -499,11 +522,15 @@ impl Simulation {
     }
 
     /// Stage 9 (chokepoint, also run after the move): every position, velocity and stress
-    /// must be finite.
+    /// must be finite, and every volume finite and positive.
     fn check_finite(&mut self) -> Result<(), StepError> {
         let p = &self.particles;
         let bad = (0..p.len()).into_par_iter().find_first(|&i| {
-            !(p.position[i].is_finite() && p.velocity[i].is_finite() && p.stress[i].is_finite())
+            !(p.position[i].is_finite()
+                && p.velocity[i].is_finite()
+                && p.stress[i].is_finite()
+                && p.volume[i].is_finite()
+                && p.volume[i] > 0.0)
         });
         match bad {
             None => Ok(()),
@@ -512,8 +539,10 @@ impl Simulation {
                     "position"
                 } else if !p.velocity[node].is_finite() {
                     "velocity"
-                } else {
+                } else if !p.stress[node].is_finite() {
                     "stress"
+                } else {
+                    "volume"
                 };
                 let (body, particle) = self.locate(node);
                 Err(StepError::NonFinite {

@@ -156,3 +156,50 @@ fn non_finite_state_stops_the_run_naming_the_particle() {
     let written = std::fs::read_to_string(dir.join("summary.json")).unwrap();
     assert!(written.contains("\"failed\"") && written.contains("particle 1234"));
 }
+
+/// A body one layer thick cannot carry a 3-D linear basis: `check` says so up front,
+/// naming the support, instead of the run failing at its first step.
+#[test]
+fn discretisation_that_cannot_work_is_rejected_by_check() {
+    let dir = scratch("cli_thin");
+    let file = dir.join("thin.ron");
+    std::fs::write(
+        &file,
+        r#"Scenario(
+            name: "thin", end_time: 1e-5, cfl: 0.5, output_interval: 1e-6,
+            discretisation: (kernel: QuarticBSpline, support: 2.8, basis: Linear, integration: Snni),
+            bodies: [(name: "sheet", shape: Box(min: (0.0, 0.0, 0.0), max: (0.01, 0.01, 0.001)),
+                      spacing: 0.001,
+                      material: (density: 2700.0, youngs_modulus: 70e9, poisson_ratio: 0.3,
+                                 yield_stress: 3e8, hardening: Perfect))],
+        )"#,
+    )
+    .unwrap();
+    for command in ["check", "run"] {
+        let (code, _, err) = slrkpm(
+            &[command, file.to_str().unwrap(), "--quiet"][..if command == "check" { 2 } else { 3 }],
+        );
+        assert_eq!(code, 1, "{command}: {err}");
+        assert!(err.contains("thin.ron: discretisation.support"), "{err}");
+        assert!(err.contains("body 'sheet'"), "{err}");
+    }
+}
+
+/// An output directory that cannot be created is reported before the run starts.
+#[test]
+fn unwritable_output_is_reported_before_running() {
+    let dir = scratch("cli_out");
+    let blocker = dir.join("a_file");
+    std::fs::write(&blocker, b"").unwrap();
+    let out = blocker.join("sub");
+    let (code, stdout, err) = slrkpm(&[
+        "run",
+        "scenarios/taylor_bar_coarse.ron",
+        "--out",
+        out.to_str().unwrap(),
+        "--quiet",
+    ]);
+    assert_eq!(code, 1);
+    assert!(err.contains("cannot create output directory"), "{err}");
+    assert!(stdout.is_empty(), "the run must not have started: {stdout}");
+}

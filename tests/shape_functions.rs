@@ -30,13 +30,18 @@ fn jittered_cloud(h: f64, seed: &mut u64) -> Vec<DVec3> {
     points
 }
 
-/// Evaluation points: interior, on a face, on an edge, at a corner of the cloud's box.
-fn evaluation_points(h: f64) -> [(&'static str, DVec3); 4] {
+/// Evaluation points: interior; at the outermost layer of nodes on a face, an edge and a
+/// corner; and on the box's surface itself, half a spacing outside those layers, where the
+/// face points of the boundary nodes' SNNI cells lie.
+fn evaluation_points(h: f64) -> [(&'static str, DVec3); 7] {
     [
         ("interior", DVec3::new(5.1, 4.7, 5.3) * h),
-        ("face", DVec3::new(5.2, 4.9, 0.5) * h),
-        ("edge", DVec3::new(0.5, 5.3, 0.5) * h),
-        ("corner", DVec3::new(0.5, 0.5, 0.5) * h),
+        ("face layer", DVec3::new(5.2, 4.9, 0.5) * h),
+        ("edge layer", DVec3::new(0.5, 5.3, 0.5) * h),
+        ("corner node", DVec3::new(0.5, 0.5, 0.5) * h),
+        ("face surface", DVec3::new(5.2, 4.9, 0.0) * h),
+        ("edge surface", DVec3::new(0.0, 5.3, 0.0) * h),
+        ("corner surface", DVec3::ZERO),
     ]
 }
 
@@ -55,6 +60,12 @@ fn reproducing_conditions_hold_at_interior_face_edge_and_corner() {
             let mut values = vec![0.0; all.len()];
             let mut gradients = vec![DVec3::ZERO; all.len()];
             for (where_, x) in evaluation_points(h) {
+                // At support 2 the surface corner is covered by only four nodes (an exactly
+                // determined fit, condition ~4e3), where the gradient sums reach 1.3e-10;
+                // surface points are checked at the paper's support 2.8 (eleven nodes).
+                if support < 2.8 && where_.ends_with("surface") {
+                    continue;
+                }
                 shape::values_and_gradients(x, &all, &points, &kernel, &mut values, &mut gradients)
                     .unwrap_or_else(|e| panic!("{where_}: {e}"));
                 let unity: f64 = values.iter().sum();
