@@ -193,10 +193,17 @@ pub struct VerletSearch {
 pub const SKIN_FRACTION: f64 = 0.25;
 
 impl VerletSearch {
-    /// Write into `out` the exact lists of `points` for `groups` (the same rows as
-    /// [`NeighbourList::build`] up to order), searching candidates again with the k-d tree
-    /// only when needed.
-    pub fn update(&mut self, points: &[DVec3], groups: &[SearchGroup], out: &mut NeighbourList) {
+    /// Write into `out` the exact lists of `points` for `groups`, searching candidates again
+    /// with the k-d tree only when needed. Row `i` holds the nodes closer than
+    /// `row_radius(i)`, capped at its group's radius (with `row_radius` equal to the group
+    /// radius these are the rows of [`NeighbourList::build`], up to order).
+    pub fn update(
+        &mut self,
+        points: &[DVec3],
+        groups: &[SearchGroup],
+        row_radius: &(dyn Fn(usize) -> f64 + Sync),
+        out: &mut NeighbourList,
+    ) {
         if !self.candidates_cover(points, groups) {
             let enlarged: Vec<SearchGroup> = groups
                 .iter()
@@ -212,7 +219,7 @@ impl VerletSearch {
             self.candidate_radii = enlarged.iter().map(|g| g.radius).collect();
             self.searches += 1;
         }
-        self.filter(points, groups, out);
+        self.filter(points, groups, row_radius, out);
     }
 
     /// Whether every pair closer than a group's radius now is among the candidates. With `u`
@@ -246,10 +253,15 @@ impl VerletSearch {
     }
 
     /// Exact rows from the candidate rows.
-    fn filter(&self, points: &[DVec3], groups: &[SearchGroup], out: &mut NeighbourList) {
+    fn filter(
+        &self,
+        points: &[DVec3],
+        groups: &[SearchGroup],
+        row_radius: &(dyn Fn(usize) -> f64 + Sync),
+        out: &mut NeighbourList,
+    ) {
         let mut chunks = Vec::new();
         for g in groups {
-            let r2 = g.radius * g.radius;
             let rows: Vec<usize> = g.nodes.clone().collect();
             let group_chunks: Vec<(usize, Vec<u32>, Vec<u32>)> = rows
                 .par_chunks(ROWS_PER_TASK)
@@ -259,6 +271,7 @@ impl VerletSearch {
                     for &i in rows {
                         let before = found.len();
                         let xi = points[i];
+                        let r2 = row_radius(i).min(g.radius).powi(2);
                         found.extend(
                             self.candidates
                                 .row(i)
@@ -357,7 +370,8 @@ mod tests {
                     radius: 0.1,
                 },
             ];
-            search.update(&points, &groups, &mut fast);
+            let row_radius = |i: usize| if i < 500 { radius } else { 0.1 };
+            search.update(&points, &groups, &row_radius, &mut fast);
             slow.build_brute_force(&points, &groups);
             assert_eq!(fast.offsets, slow.offsets, "step {step}");
             assert_eq!(sorted_rows(&fast), sorted_rows(&slow), "step {step}");
@@ -373,6 +387,36 @@ mod tests {
             "{}",
             search.searches
         );
+        // A rigid translation alone, however large, needs no new search.
+        let groups = [SearchGroup {
+            nodes: 0..800,
+            radius: 0.15,
+        }];
+        let full = |_: usize| 0.15;
+        search.update(&points, &groups, &full, &mut fast);
+        let searches = search.searches;
+        for _ in 0..20 {
+            points
+                .iter_mut()
+                .for_each(|p| *p += DVec3::new(0.3, 0.1, -0.2));
+            search.update(&points, &groups, &full, &mut fast);
+            slow.build_brute_force(&points, &groups);
+            assert_eq!(sorted_rows(&fast), sorted_rows(&slow));
+        }
+        assert_eq!(search.searches, searches);
+        // Per-row radii below the group's: each row is the brute-force row cut at its own
+        // radius.
+        let own = |i: usize| 0.08 + 0.07 * (i % 5) as f64 / 4.0;
+        search.update(&points, &groups, &own, &mut fast);
+        for (i, row) in sorted_rows(&slow).into_iter().enumerate() {
+            let cut: Vec<u32> = row
+                .into_iter()
+                .filter(|&j| points[i].distance_squared(points[j as usize]) < own(i) * own(i))
+                .collect();
+            let mut got = fast.row(i).to_vec();
+            got.sort_unstable();
+            assert_eq!(got, cut, "row {i}");
+        }
     }
 
     /// Points exactly at 0.999 and 1.001 of the radius from one centre: only the inner one

@@ -326,11 +326,18 @@ impl Simulation {
     /// and every later stage reads neighbours only through these rows.
     pub fn rebuild_neighbours(&mut self) {
         let groups = self.search_groups();
+        let kind = self.discretisation.integration;
+        let (bodies, p) = (&self.bodies, &self.particles);
+        // Each row only as wide as its own node's evaluation points need.
+        let row_radius = |i: usize| {
+            integration::search_radius(kind, &bodies[p.body[i] as usize], p.volume[i].cbrt())
+        };
         self.search
-            .update(&self.particles.position, &groups, &mut self.neighbours);
+            .update(&p.position, &groups, &row_radius, &mut self.neighbours);
     }
 
-    /// One search group per body, with the radius its integration scheme needs now.
+    /// One search group per body, with the largest radius its integration scheme needs now
+    /// (rows are then cut to each node's own radius).
     pub fn search_groups(&self) -> Vec<SearchGroup> {
         let kind = self.discretisation.integration;
         self.bodies
