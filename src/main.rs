@@ -6,9 +6,10 @@ use std::process::ExitCode;
 use anyhow::Context;
 use clap::{Parser, Subcommand};
 
+use slrkpm::geometry;
 use slrkpm::run::{run, RunError, RunOptions};
 use slrkpm::scenario;
-use slrkpm::solver::Simulation;
+use slrkpm::solver::{estimated_memory_bytes, Simulation};
 
 /// Explicit semi-Lagrangian RKPM for impact and penetration of solids.
 #[derive(Parser, Debug)]
@@ -75,6 +76,7 @@ fn real_main() -> anyhow::Result<()> {
                     .context("cannot set up the thread pool")?;
             }
             let scenario = scenario::load(&file, &overrides)?;
+            check_memory(&file, &scenario)?;
             check_discretisation(&file, &mut Simulation::new(&scenario))?;
             let out = out.unwrap_or_else(|| PathBuf::from("out").join(file_name(&scenario.name)));
             prepare_output_dir(&out)?;
@@ -112,6 +114,7 @@ fn real_main() -> anyhow::Result<()> {
         }
         Command::Check { file, overrides } => {
             let scenario = scenario::load(&file, &overrides)?;
+            check_memory(&file, &scenario)?;
             let mut sim = Simulation::new(&scenario);
             check_discretisation(&file, &mut sim)?;
             println!("{}: valid", file.display());
@@ -127,7 +130,7 @@ fn real_main() -> anyhow::Result<()> {
             );
             println!(
                 "  estimated memory: {:.1} MiB",
-                sim.estimated_memory_bytes() as f64 / (1u64 << 20) as f64
+                sim.estimated_memory_bytes() / (1u64 << 20) as f64
             );
             Ok(())
         }
@@ -174,4 +177,37 @@ fn prepare_output_dir(dir: &Path) -> anyhow::Result<()> {
         .with_context(|| format!("output directory {} is not writable", dir.display()))?;
     let _ = std::fs::remove_file(probe);
     Ok(())
+}
+
+/// Refuse, before any particle is generated, a scenario whose run would need more memory than
+/// the machine has available (`MemAvailable` of `/proc/meminfo`, where it can be read).
+fn check_memory(file: &Path, scenario: &scenario::Scenario) -> anyhow::Result<()> {
+    let bodies: Vec<(f64, f64)> = scenario
+        .bodies
+        .iter()
+        .map(|b| (b.spacing, geometry::estimated_count(&b.shape, b.spacing)))
+        .collect();
+    let needed = estimated_memory_bytes(&scenario.discretisation, &bodies);
+    let Some(available) = available_memory_bytes() else {
+        return Ok(());
+    };
+    if needed > available {
+        let gib = (1u64 << 30) as f64;
+        anyhow::bail!(
+            "{}: bodies[*].spacing: a run would need about {:.1} GiB, more than the {:.1} GiB \
+             available; use a coarser spacing",
+            file.display(),
+            needed / gib,
+            available / gib
+        );
+    }
+    Ok(())
+}
+
+/// `MemAvailable` from `/proc/meminfo` in bytes, if the system reports it.
+fn available_memory_bytes() -> Option<f64> {
+    let info = std::fs::read_to_string("/proc/meminfo").ok()?;
+    let line = info.lines().find(|l| l.starts_with("MemAvailable:"))?;
+    let kib: f64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kib * 1024.0)
 }

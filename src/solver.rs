@@ -330,7 +330,8 @@ impl Simulation {
         let (bodies, p) = (&self.bodies, &self.particles);
         // Each row only as wide as its own node's evaluation points need.
         let row_radius = |i: usize| {
-            integration::search_radius(kind, &bodies[p.body[i] as usize], p.volume[i].cbrt())
+            let kernel = &bodies[p.body[i] as usize].kernel;
+            integration::search_radius(kind, kernel.radius, p.volume[i].cbrt())
         };
         self.search
             .update(&p.position, &groups, &row_radius, &mut self.neighbours);
@@ -348,7 +349,7 @@ impl Simulation {
                     .fold(0.0f64, |a, &v| a.max(v));
                 SearchGroup {
                     nodes: body.nodes.clone(),
-                    radius: integration::search_radius(kind, body, max_volume.cbrt()),
+                    radius: integration::search_radius(kind, body.kernel.radius, max_volume.cbrt()),
                 }
             })
             .collect()
@@ -598,29 +599,45 @@ impl Simulation {
 }
 
 impl Simulation {
-    /// Estimated peak memory of a run (bytes): node state, neighbour rows with their
-    /// per-pair gradients (the search ball of each body's scheme on its lattice), and the
-    /// per-task force arrays, the Verlet candidate rows and their reference positions.
-    pub fn estimated_memory_bytes(&self) -> usize {
-        let node_state = std::mem::size_of::<DVec3>() * 4
-            + std::mem::size_of::<DMat3>()
-            + std::mem::size_of::<f64>() * 4
-            + std::mem::size_of::<u32>();
-        let per_pair = std::mem::size_of::<u32>() + std::mem::size_of::<DVec3>();
-        let pairs: f64 = self
+    /// Estimated peak memory of this run (bytes); see [`estimated_memory_bytes`].
+    pub fn estimated_memory_bytes(&self) -> f64 {
+        let bodies: Vec<(f64, f64)> = self
             .bodies
             .iter()
-            .map(|b| {
-                let r = integration::search_radius(self.discretisation.integration, b, b.spacing);
-                let ball = 4.0 / 3.0 * std::f64::consts::PI * (r / b.spacing).powi(3);
-                ball * b.nodes.len() as f64
-            })
-            .sum();
-        let candidates = pairs * (1.0 + crate::neighbours::SKIN_FRACTION).powi(3);
-        self.nodes() * (node_state + (FORCE_TASKS + 1) * std::mem::size_of::<DVec3>())
-            + (pairs as usize) * per_pair
-            + (candidates as usize) * std::mem::size_of::<u32>()
+            .map(|b| (b.spacing, b.nodes.len() as f64))
+            .collect();
+        estimated_memory_bytes(&self.discretisation, &bodies)
     }
+}
+
+/// Estimated peak memory of a run (bytes) with bodies of `(spacing, nodes)`: node state,
+/// neighbour rows with their per-pair gradients (the search ball of the scheme on the
+/// lattice), the per-task force arrays, the Verlet candidate rows and their reference
+/// positions; index lists count twice (they are assembled from per-task pieces), plus a
+/// fixed 32 MiB for the program itself. Needs no particles, so it can refuse a run before
+/// allocating them.
+pub fn estimated_memory_bytes(discretisation: &Discretisation, bodies: &[(f64, f64)]) -> f64 {
+    let node_state = std::mem::size_of::<DVec3>() * (4 + FORCE_TASKS + 1)
+        + std::mem::size_of::<DMat3>()
+        + std::mem::size_of::<f64>() * 4
+        + std::mem::size_of::<u32>();
+    let per_pair = 2 * std::mem::size_of::<u32>() + std::mem::size_of::<DVec3>();
+    let per_candidate =
+        2.0 * std::mem::size_of::<u32>() as f64 * (1.0 + crate::neighbours::SKIN_FRACTION).powi(3);
+    let program = 32.0 * (1u64 << 20) as f64;
+    let nodes: f64 = bodies
+        .iter()
+        .map(|&(h, nodes)| {
+            let r = integration::search_radius(
+                discretisation.integration,
+                discretisation.support * h,
+                h,
+            );
+            let ball = 4.0 / 3.0 * std::f64::consts::PI * (r / h).powi(3);
+            nodes * (node_state as f64 + ball * (per_pair as f64 + per_candidate))
+        })
+        .sum();
+    program + nodes
 }
 
 impl Simulation {

@@ -203,3 +203,18 @@ fn unwritable_output_is_reported_before_running() {
     assert!(err.contains("cannot create output directory"), "{err}");
     assert!(stdout.is_empty(), "the run must not have started: {stdout}");
 }
+
+/// A spacing that would need more memory than the machine has is refused before any
+/// particle is generated (at 0.05 mm the bar has ~9e6 nodes and needs ~60 GiB; this
+/// workplace's machines have 24 GiB).
+#[test]
+fn run_too_large_for_memory_is_refused() {
+    let (code, out, err) = slrkpm(&[
+        "check",
+        "scenarios/taylor_bar.ron",
+        "--set",
+        "bodies[bar].spacing=0.00005",
+    ]);
+    assert_eq!(code, 1, "{out}");
+    assert!(err.contains("spacing") && err.contains("GiB"), "{err}");
+}

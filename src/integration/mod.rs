@@ -32,13 +32,13 @@ pub struct ShapeFailure {
     pub cause: SingularMoment,
 }
 
-/// Neighbour search radius that a scheme needs for body `body` so that row `L` holds every
-/// node whose support covers any of `L`'s evaluation points. `max_cell` is the largest
-/// nodal-cell edge `V_L^(1/3)` in the body.
-pub fn search_radius(kind: IntegrationKind, body: &Body, max_cell: f64) -> f64 {
+/// Neighbour search radius that a scheme needs so that row `L` holds every node whose
+/// support (radius `kernel_radius`) covers any of `L`'s evaluation points; `cell` is the
+/// nodal-cell edge `V_L^(1/3)` (or the largest one, for a whole body).
+pub fn search_radius(kind: IntegrationKind, kernel_radius: f64, cell: f64) -> f64 {
     match kind {
-        IntegrationKind::Dni => body.kernel.radius,
-        IntegrationKind::Snni => snni::search_radius(body.kernel.radius, max_cell),
+        IntegrationKind::Dni => kernel_radius,
+        IntegrationKind::Snni => snni::search_radius(kernel_radius, cell),
     }
 }
 
