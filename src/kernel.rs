@@ -139,28 +139,35 @@ mod tests {
         }
     }
 
-    /// The 3-D kernel integrates to a positive constant independent of `a` up to `a^3`:
-    /// `int phi_a dV = a^3 * int w(z) 4 pi z^2 dz` (a check of the radial scaling).
+    /// The 3-D integral of each kernel matches the normalisation of the SPH literature:
+    /// the cubic M4 spline of support `2h` has `1 / (pi h^3)` (Monaghan & Lattanzio 1985),
+    /// which with our scaling (`3/2`, `a = 2h`) gives `int phi dV = pi a^3 / 8`; the quintic-
+    /// order M5 spline of support `2.5h` has `1 / (20 pi h^3)` (Price 2012, eq. 14), which
+    /// with our scaling (`1/14.375`, `a = 2.5h`) gives `20 pi a^3 / (14.375 * 2.5^3)`.
+    /// Midpoint rule with 20,000 shells: error below 1e-8 relative.
     #[test]
-    fn kernel_volume_scales_with_radius_cubed() {
-        for kind in [KernelKind::CubicBSpline, KernelKind::QuarticBSpline] {
-            let radial = |a: f64| {
-                let n = 20000;
-                (0..n)
-                    .map(|i| {
-                        let r = (i as f64 + 0.5) / n as f64 * a;
-                        Kernel::new(kind, a).value(DVec3::new(r, 0.0, 0.0))
-                            * 4.0
-                            * std::f64::consts::PI
-                            * r
-                            * r
-                            * a
-                            / n as f64
-                    })
-                    .sum::<f64>()
-            };
-            let (v1, v2) = (radial(1.0), radial(2.0));
-            assert!((v2 / v1 - 8.0).abs() < 1e-6);
+    fn kernels_integrate_to_the_literature_normalisation() {
+        use std::f64::consts::PI;
+        let a = 1.7;
+        for (kind, expected) in [
+            (KernelKind::CubicBSpline, PI * a * a * a / 8.0),
+            (
+                KernelKind::QuarticBSpline,
+                20.0 * PI * a * a * a / (14.375 * 2.5f64.powi(3)),
+            ),
+        ] {
+            let n = 20000;
+            let integral: f64 = (0..n)
+                .map(|i| {
+                    let r = (i as f64 + 0.5) / n as f64 * a;
+                    Kernel::new(kind, a).value(DVec3::new(0.0, r, 0.0)) * 4.0 * PI * r * r * a
+                        / n as f64
+                })
+                .sum();
+            assert!(
+                (integral / expected - 1.0).abs() < 1e-8,
+                "{kind:?}: {integral} vs {expected}"
+            );
         }
     }
 }
