@@ -48,19 +48,6 @@ impl std::fmt::Display for SingularMoment {
     }
 }
 
-/// The scaled linear basis `H(r) = [1, r / a]`.
-#[inline]
-fn basis(r: DVec3, inv_a: f64) -> DVec4 {
-    DVec4::new(1.0, r.x * inv_a, r.y * inv_a, r.z * inv_a)
-}
-
-/// `h h^T * w` as a matrix.
-#[inline]
-fn outer(h: DVec4, w: f64) -> DMat4 {
-    let hw = h * w;
-    DMat4::from_cols(hw * h.x, hw * h.y, hw * h.z, hw * h.w)
-}
-
 /// 1-norm of a 4×4 matrix.
 fn norm1(m: &DMat4) -> f64 {
     [m.x_axis, m.y_axis, m.z_axis, m.w_axis]
@@ -317,59 +304,131 @@ pub fn values_and_gradients(
     values: &mut [f64],
     gradients: &mut [DVec3],
 ) -> Result<(), SingularMoment> {
-    let inv_a = 1.0 / kernel.radius;
-    let dh = [
-        DVec4::new(0.0, inv_a, 0.0, 0.0),
-        DVec4::new(0.0, 0.0, inv_a, 0.0),
-        DVec4::new(0.0, 0.0, 0.0, inv_a),
-    ];
-    let mut m = DMat4::ZERO;
-    let mut dm = [DMat4::ZERO; 3];
-    let mut covering = 0;
-    for (k, &j) in nodes.iter().enumerate() {
-        let r = x - positions[j as usize];
-        let s = kernel.sample(r);
-        values[k] = s.value;
-        gradients[k] = s.gradient;
-        if s.value > 0.0 {
-            covering += 1;
-            let h = basis(r, inv_a);
-            m += outer(h, s.value);
-            for d in 0..3 {
-                // d_d (H H^T phi) = (dH H^T + H dH^T) phi + H H^T d_d phi
-                let a = h * s.value;
-                let sym = DMat4::from_cols(
-                    dh[d] * a.x + a * dh[d].x,
-                    dh[d] * a.y + a * dh[d].y,
-                    dh[d] * a.z + a * dh[d].z,
-                    dh[d] * a.w + a * dh[d].w,
-                );
-                dm[d] += sym + outer(h, s.gradient[d]);
+    let mut separations = Separations::default();
+    separations.fill(x, nodes, positions);
+    let mut padded = vec![0.0; separations.padded_len()];
+    values_and_gradients_at(x, &separations, kernel, &mut padded, gradients)?;
+    values[..nodes.len()].copy_from_slice(&padded[..nodes.len()]);
+    Ok(())
+}
+
+/// [`values_and_gradients`] at the reference point `x` of `separations` (`x - x_k`); `values`
+/// must hold [`Separations::padded_len`] entries, `gradients` one per real entry.
+///
+/// With the scaled basis `H = [1, u]`, `u = (x - x_I)/a`, and `d_d H = e_{d+1} / a`, the
+/// moment-matrix derivative is
+/// `d_d M = (e_{d+1} m_0^T + m_0 e_{d+1}^T) / a + sum H H^T d_d phi` with `m_0 = sum H phi`
+/// the first column of `M`, so only the kernel-derivative sums need accumulating.
+pub fn values_and_gradients_at(
+    x: DVec3,
+    separations: &Separations,
+    kernel: &Kernel,
+    values: &mut [f64],
+    gradients: &mut [DVec3],
+) -> Result<(), SingularMoment> {
+    match kernel.kind {
+        KernelKind::CubicBSpline => gradients_with(
+            |z| Kernel::profile(KernelKind::CubicBSpline, z),
+            x,
+            separations,
+            kernel.radius,
+            values,
+            gradients,
+        ),
+        KernelKind::QuarticBSpline => gradients_with(
+            |z| Kernel::profile(KernelKind::QuarticBSpline, z),
+            x,
+            separations,
+            kernel.radius,
+            values,
+            gradients,
+        ),
+    }
+}
+
+/// The ten distinct entries of a symmetric 4×4 matrix in the order
+/// `00, 01, 02, 03, 11, 12, 13, 22, 23, 33`, as a matrix.
+fn symmetric(e: &[f64; 10]) -> DMat4 {
+    DMat4::from_cols(
+        DVec4::new(e[0], e[1], e[2], e[3]),
+        DVec4::new(e[1], e[4], e[5], e[6]),
+        DVec4::new(e[2], e[5], e[7], e[8]),
+        DVec4::new(e[3], e[6], e[8], e[9]),
+    )
+}
+
+/// [`values_and_gradients_at`] for one kernel profile `(w(z), w'(z))`, monomorphised and
+/// summed in lanes like [`correction_at_offset`].
+#[inline(always)]
+fn gradients_with(
+    profile: impl Fn(f64) -> (f64, f64),
+    x: DVec3,
+    separations: &Separations,
+    radius: f64,
+    values: &mut [f64],
+    gradients: &mut [DVec3],
+) -> Result<(), SingularMoment> {
+    let inv_a = 1.0 / radius;
+    let n = separations.padded_len();
+    let (sx, sy, sz) = (&separations.x, &separations.y, &separations.z);
+    // Kernel value and `g = w'(z) / (z a)`, so that `d_d phi = g u_d`.
+    let sample = |k: usize| {
+        let u = DVec3::new(sx[k], sy[k], sz[k]) * inv_a;
+        let z = u.length();
+        let (w, dw) = profile(z);
+        let g = if z > 0.0 { dw / (z * radius) } else { 0.0 };
+        (u, w, g)
+    };
+    // sums[0]: M = sum H H^T phi; sums[1 + d]: sum H H^T d_d phi.
+    let mut sums = [[[0.0f64; LANES]; 10]; 4];
+    let mut covering = 0usize;
+    for base in (0..n).step_by(LANES) {
+        for l in 0..LANES {
+            let (u, phi, g) = sample(base + l);
+            values[base + l] = phi;
+            covering += (phi > 0.0) as usize;
+            let mono = [
+                1.0,
+                u.x,
+                u.y,
+                u.z,
+                u.x * u.x,
+                u.x * u.y,
+                u.x * u.z,
+                u.y * u.y,
+                u.y * u.z,
+                u.z * u.z,
+            ];
+            let weights = [phi, g * u.x, g * u.y, g * u.z];
+            for (sum, weight) in sums.iter_mut().zip(weights) {
+                for (entry, m) in sum.iter_mut().zip(mono) {
+                    entry[l] += weight * m;
+                }
             }
         }
     }
+    let total =
+        |s: &[[f64; LANES]; 10]| -> [f64; 10] { std::array::from_fn(|i| s[i].iter().sum()) };
+    let m = symmetric(&total(&sums[0]));
     let inv = invert(&m, x, covering)?;
     let b = inv.x_axis;
-    let db = [
-        -(inv * (dm[0] * b)),
-        -(inv * (dm[1] * b)),
-        -(inv * (dm[2] * b)),
-    ];
-    for (k, &j) in nodes.iter().enumerate() {
-        let phi = values[k];
-        if phi <= 0.0 {
-            values[k] = 0.0;
-            gradients[k] = DVec3::ZERO;
-            continue;
-        }
-        let h = basis(x - positions[j as usize], inv_a);
+    let m0 = m.x_axis;
+    let db: [DVec4; 3] = std::array::from_fn(|d| {
+        let mut e = DVec4::ZERO;
+        e[d + 1] = inv_a;
+        let mut dm = symmetric(&total(&sums[d + 1]));
+        dm += DMat4::from_cols(m0 * e.x, m0 * e.y, m0 * e.z, m0 * e.w);
+        dm += DMat4::from_cols(e * m0.x, e * m0.y, e * m0.z, e * m0.w);
+        -(inv * (dm * b))
+    });
+    let b_scaled = DVec3::new(b.y, b.z, b.w) * inv_a;
+    for (k, gradient) in gradients.iter_mut().enumerate().take(separations.len) {
+        let (u, phi, g) = sample(k);
+        let h = DVec4::new(1.0, u.x, u.y, u.z);
         let bh = b.dot(h);
-        let dphi = gradients[k];
-        gradients[k] = DVec3::new(
-            db[0].dot(h) * phi + b.dot(dh[0]) * phi + bh * dphi.x,
-            db[1].dot(h) * phi + b.dot(dh[1]) * phi + bh * dphi.y,
-            db[2].dot(h) * phi + b.dot(dh[2]) * phi + bh * dphi.z,
-        );
+        *gradient = DVec3::new(db[0].dot(h), db[1].dot(h), db[2].dot(h)) * phi
+            + b_scaled * phi
+            + u * (bh * g);
         values[k] = bh * phi;
     }
     Ok(())

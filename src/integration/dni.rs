@@ -6,17 +6,20 @@
 use glam::DVec3;
 
 use crate::kernel::Kernel;
-use crate::shape::{self, SingularMoment};
+use crate::shape::{self, Separations, SingularMoment};
 
 /// `grad Psi_I(x_L)` for the nodes `row` of node `L` at `x_node`, written to `gradients`;
-/// `values` is scratch of the row's length.
+/// `separations` and `values` are scratch.
 pub fn node_gradients(
     x_node: DVec3,
     row: &[u32],
     positions: &[DVec3],
     kernel: &Kernel,
-    values: &mut [f64],
+    separations: &mut Separations,
+    values: &mut Vec<f64>,
     gradients: &mut [DVec3],
 ) -> Result<(), SingularMoment> {
-    shape::values_and_gradients(x_node, row, positions, kernel, values, gradients)
+    separations.fill(x_node, row, positions);
+    values.resize(separations.padded_len(), 0.0);
+    shape::values_and_gradients_at(x_node, separations, kernel, values, gradients)
 }

@@ -59,13 +59,13 @@ pub fn gradient_operator(
         |(scratch, separations): &mut (Vec<f64>, Separations), (node, row_gradients)| {
             let body = &bodies[particles.body[node] as usize];
             let row = neighbours.row(node);
-            scratch.resize(row.len(), 0.0);
             let result = match kind {
                 IntegrationKind::Dni => dni::node_gradients(
                     particles.position[node],
                     row,
                     &particles.position,
                     &body.kernel,
+                    separations,
                     scratch,
                     row_gradients,
                 ),
