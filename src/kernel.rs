@@ -18,15 +18,6 @@ pub struct Kernel {
     pub radius: f64,
 }
 
-/// Kernel value and gradient with respect to the evaluation point `x` at one pair.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct KernelSample {
-    /// `phi_a(x - x_I)`.
-    pub value: f64,
-    /// `d phi_a(x - x_I) / d x`.
-    pub gradient: DVec3,
-}
-
 impl Kernel {
     /// Kernel of `kind` with support radius `radius`.
     pub fn new(kind: KernelKind, radius: f64) -> Self {
@@ -76,20 +67,6 @@ impl Kernel {
     #[inline]
     pub fn value(&self, r: DVec3) -> f64 {
         Self::profile(self.kind, r.length() / self.radius).0
-    }
-
-    /// Kernel value and gradient with respect to `x` for the separation `r = x - x_I`.
-    #[inline]
-    pub fn sample(&self, r: DVec3) -> KernelSample {
-        let d = r.length();
-        let z = d / self.radius;
-        let (w, dw) = Self::profile(self.kind, z);
-        let gradient = if d > 0.0 {
-            r * (dw / (self.radius * d))
-        } else {
-            DVec3::ZERO
-        };
-        KernelSample { value: w, gradient }
     }
 }
 

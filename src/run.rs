@@ -165,13 +165,12 @@ pub fn run_simulation(
     let mut next_output = scenario.output_interval;
     let mut failure = None;
     // The solver shortens the last step to land on the end time; stop within a sliver of it.
-    while scenario.end_time - sim.time > 1e-9 * sim.dt {
+    while !sim.finished() {
         if let Err(e) = sim.step() {
             failure = Some(e);
             break;
         }
-        let last = scenario.end_time - sim.time <= 1e-9 * sim.dt;
-        if sim.time >= next_output || last {
+        if sim.time >= next_output || sim.finished() {
             history.push(history_row(&sim));
             next_output =
                 ((sim.time / scenario.output_interval).floor() + 1.0) * scenario.output_interval;

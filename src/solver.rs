@@ -451,11 +451,17 @@ impl Simulation {
     fn next_time_step(&self) -> f64 {
         let stable = self.stable_time_step();
         let remaining = self.end_time - self.time;
-        if remaining > 1e-9 * stable {
-            stable.min(remaining)
-        } else {
+        if self.finished() {
             stable
+        } else {
+            stable.min(remaining)
         }
+    }
+
+    /// Whether the end time has been reached, to within a sliver (`1e-9` of the current step)
+    /// left by rounding.
+    pub fn finished(&self) -> bool {
+        self.end_time - self.time <= 1e-9 * self.dt
     }
 
     /// `dt = cfl * min_L (V_L^(1/3) / c_L)` with `c = sqrt((K + 4G/3) / rho)` at the
