@@ -91,6 +91,41 @@ pub fn lattice_steps(shape: &Shape, spacing: f64) -> DVec3 {
     }
 }
 
+/// Exposed faces of the lattice cells: for every particle `k` of `positions` (a lattice of
+/// steps `steps`, as [`generate`] makes) and every axis direction `±e_d` in which the
+/// neighbouring lattice site holds no particle, the pair `(k, ±e_d A_d)` with `A_d` the
+/// cell's face area normal to `d`. Together the faces close the staircase surface of the
+/// cells, so their area vectors sum to zero.
+pub fn exposed_faces(positions: &[DVec3], steps: DVec3) -> Vec<(usize, DVec3)> {
+    let Some(&origin) = positions.first() else {
+        return Vec::new();
+    };
+    // Lattice coordinates are integers or half-integers of the steps from any one site.
+    let key = |p: DVec3| {
+        let q = ((p - origin) / steps * 2.0).round();
+        (q.x as i64, q.y as i64, q.z as i64)
+    };
+    let sites: std::collections::HashSet<_> = positions.iter().map(|&p| key(p)).collect();
+    let areas = DVec3::new(steps.y * steps.z, steps.z * steps.x, steps.x * steps.y);
+    let mut faces = Vec::new();
+    for (k, &p) in positions.iter().enumerate() {
+        let (i, j, l) = key(p);
+        for (d, axis) in [DVec3::X, DVec3::Y, DVec3::Z].into_iter().enumerate() {
+            for sign in [1i64, -1] {
+                let step = [
+                    2 * sign * (d == 0) as i64,
+                    2 * sign * (d == 1) as i64,
+                    2 * sign * (d == 2) as i64,
+                ];
+                if !sites.contains(&(i + step[0], j + step[1], l + step[2])) {
+                    faces.push((k, axis * (sign as f64 * areas[d])));
+                }
+            }
+        }
+    }
+    faces
+}
+
 /// Upper bound on the number of particles [`generate`] would create, computed without
 /// generating them (used to refuse absurdly fine spacings before allocating). Returns
 /// `f64::INFINITY` for non-finite or non-positive input.
@@ -233,6 +268,31 @@ mod tests {
             (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY)),
             |(lo, hi), &p| (lo.min(p), hi.max(p)),
         )
+    }
+
+    /// The exposed faces of a box are exactly its six sides, and they close.
+    #[test]
+    fn exposed_faces_close_the_surface() {
+        let shape = Shape::Box {
+            min: DVec3::ZERO,
+            max: DVec3::new(0.004, 0.003, 0.002),
+        };
+        let g = generate(&shape, 0.001);
+        let faces = exposed_faces(&g.positions, lattice_steps(&shape, 0.001));
+        assert_eq!(faces.len(), 2 * (4 * 3 + 3 * 2 + 2 * 4));
+        let sum: DVec3 = faces.iter().map(|f| f.1).sum();
+        assert!(sum.length() < 1e-18, "{sum}");
+        let area: f64 = faces.iter().map(|f| f.1.length()).sum();
+        assert!(close(area, 2.0 * (12e-6 + 6e-6 + 8e-6)));
+        let shape = Shape::Cylinder {
+            base_centre: DVec3::ZERO,
+            radius: 0.004,
+            height: 0.005,
+        };
+        let g = generate(&shape, 0.001);
+        let faces = exposed_faces(&g.positions, lattice_steps(&shape, 0.001));
+        let sum: DVec3 = faces.iter().map(|f| f.1).sum();
+        assert!(sum.length() < 1e-18, "{sum}");
     }
 
     fn close(a: f64, b: f64) -> bool {

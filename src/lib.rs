@@ -36,6 +36,7 @@ pub mod integration;
 
 pub mod material;
 
+pub mod scatter;
 pub mod solver;
 
 pub mod metrics;

@@ -155,6 +155,17 @@ impl J2Material {
         let s = deviatoric(stress);
         p * p / (2.0 * self.bulk_modulus()) + double_dot(&s, &s) / (4.0 * self.shear_modulus())
     }
+    /// Objective elastic update over `dt` (steps 1 and 2 of [`Self::update_stress`]):
+    /// `R sigma R^T + dt (lambda tr(D) I + 2 G D)`, with `R` the Hughes–Winget rotation of the
+    /// spin `w` and `d` the rate of deformation.
+    pub fn elastic_update(&self, stress: &DMat3, w: DMat3, d: DMat3, dt: f64) -> DMat3 {
+        let r = hughes_winget_rotation(w, dt);
+        let rotated = r * *stress * r.transpose();
+        let increment = DMat3::from_diagonal(DVec3::splat(self.lame_lambda() * trace(&d)))
+            + 2.0 * self.shear_modulus() * d;
+        symmetrize(&(rotated + dt * increment))
+    }
+
     /// Advance the Cauchy stress and equivalent plastic strain over `dt` with velocity
     /// gradient `l` (objective rate + radial return).
     ///
@@ -178,13 +189,7 @@ impl J2Material {
     ) -> StressUpdate {
         let d = 0.5 * (l + l.transpose());
         let w = 0.5 * (l - l.transpose());
-        let r = hughes_winget_rotation(w, dt);
-        let rotated = r * *stress * r.transpose();
-
-        let g = self.shear_modulus();
-        let lambda = self.lame_lambda();
-        let increment = DMat3::from_diagonal(DVec3::splat(lambda * trace(&d))) + 2.0 * g * d;
-        let trial = symmetrize(&(rotated + dt * increment));
+        let trial = self.elastic_update(stress, w, d, dt);
 
         let s_trial = deviatoric(&trial);
         let q_trial = (1.5 * double_dot(&s_trial, &s_trial)).sqrt();

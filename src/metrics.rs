@@ -1,6 +1,6 @@
 //! Scenario metrics: the Taylor-bar final height and impact-face radius (DESIGN.md §3).
 
-use glam::DVec2;
+use glam::{DVec2, DVec3};
 use serde::Serialize;
 
 use crate::particles::{Body, Particles};
@@ -25,6 +25,12 @@ pub struct CylinderMetrics {
     /// Largest distance of any node's centre from the initial axis, plus half the in-plane
     /// lattice step: includes rim nodes lifted off the face, and single nodes pushed out.
     pub radius_max: f64,
+    /// Roughness of the impact face, a measure of spurious (oscillatory) modes there: over
+    /// the nodes of the initial bottom layer that have all four in-plane lattice neighbours
+    /// in it, the RMS of `|x_L - mean_J x_J|` (current positions, `J` the four neighbours),
+    /// divided by the in-plane lattice step. A smooth deformation gives about
+    /// `h |laplacian x| / 4`, small; a node-to-node oscillation gives its amplitude.
+    pub face_roughness: f64,
 }
 
 /// Metrics of body `body` if its shape is a cylinder (axis along +z). The impact face is
@@ -54,6 +60,11 @@ pub fn cylinder_metrics(particles: &Particles, body: &Body) -> Option<CylinderMe
         .fold(0.0, f64::max)
         + 0.25 * (s.x + s.y);
     let radius_centres = 0.25 * (extent.x + extent.y);
+    let face_roughness = face_roughness(
+        &particles.position[body.nodes.clone()],
+        &particles.reference_position[body.nodes.clone()],
+        s,
+    );
     let height_centres = z_max - z_min;
     Some(CylinderMetrics {
         height: height_centres + s.z,
@@ -61,5 +72,38 @@ pub fn cylinder_metrics(particles: &Particles, body: &Body) -> Option<CylinderMe
         height_centres,
         radius_centres,
         radius_max,
+        face_roughness,
     })
+}
+
+/// [`CylinderMetrics::face_roughness`] of a body with current positions `x`, reference
+/// positions `reference` and lattice steps `s`.
+fn face_roughness(x: &[DVec3], reference: &[DVec3], s: DVec3) -> f64 {
+    let z_min = reference.iter().map(|p| p.z).fold(f64::INFINITY, f64::min);
+    let face: Vec<usize> = (0..reference.len())
+        .filter(|&i| reference[i].z <= z_min + 0.5 * s.z)
+        .collect();
+    let near = 1.01 * s.x;
+    let mut sum = 0.0;
+    let mut count = 0usize;
+    for &l in &face {
+        let neighbours: Vec<usize> = face
+            .iter()
+            .copied()
+            .filter(|&j| {
+                let d = (reference[j] - reference[l]).truncate().length();
+                j != l && d <= near
+            })
+            .collect();
+        if neighbours.len() == 4 {
+            let mean = neighbours.iter().map(|&j| x[j]).sum::<DVec3>() / 4.0;
+            sum += (x[l] - mean).length_squared();
+            count += 1;
+        }
+    }
+    if count == 0 {
+        f64::NAN
+    } else {
+        (sum / count as f64).sqrt() / s.x
+    }
 }

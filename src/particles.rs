@@ -15,6 +15,8 @@ use crate::scenario::Shape;
 pub struct Particles {
     /// Current position `x_I` (m).
     pub position: Vec<DVec3>,
+    /// Position in the initial (reference) configuration `X_I` (m).
+    pub reference_position: Vec<DVec3>,
     /// Velocity coefficient `v_I` at the last half step (m/s).
     pub velocity: Vec<DVec3>,
     /// Velocity coefficient at the half step before (m/s), for full-step kinetic energy.
@@ -55,6 +57,7 @@ impl Particles {
     ) {
         let n = positions.len();
         self.position.extend_from_slice(positions);
+        self.reference_position.extend_from_slice(positions);
         self.velocity.extend(std::iter::repeat_n(velocity, n));
         self.previous_velocity
             .extend(std::iter::repeat_n(velocity, n));

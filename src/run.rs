@@ -49,6 +49,8 @@ pub struct BodyMetricsCm {
     pub radius_centres_cm: f64,
     /// Largest node distance from the axis plus half a step (cm).
     pub radius_max_cm: f64,
+    /// Impact-face roughness (per lattice step), see [`CylinderMetrics::face_roughness`].
+    pub face_roughness: f64,
 }
 
 impl From<CylinderMetrics> for BodyMetricsCm {
@@ -59,6 +61,7 @@ impl From<CylinderMetrics> for BodyMetricsCm {
             height_centres_cm: m.height_centres * 100.0,
             radius_centres_cm: m.radius_centres * 100.0,
             radius_max_cm: m.radius_max * 100.0,
+            face_roughness: m.face_roughness,
         }
     }
 }

@@ -59,6 +59,18 @@ pub enum IntegrationKind {
     Dni,
     /// Stabilised non-conforming (smoothed) nodal integration.
     Snni,
+    /// Naturally stabilised nodal integration: the nodal strain plus an implicit-gradient
+    /// strain-gradient term weighted by the second moments of the nodal cell.
+    Nsni,
+    /// Modified SNNI: the nodal smoothed strain plus a penalty, factor
+    /// [`Discretisation::beta`], on its difference to sub-cell smoothed strains.
+    Msnni,
+    /// SNNI with variationally consistent test-function gradients.
+    VcSnni,
+    /// NSNI with variationally consistent test-function gradients.
+    VcNsni,
+    /// MSNNI with variationally consistent test-function gradients.
+    VcMsnni,
 }
 
 /// Discretisation settings shared by all bodies.
@@ -73,6 +85,16 @@ pub struct Discretisation {
     pub basis: Basis,
     /// Nodal integration.
     pub integration: IntegrationKind,
+    /// MSNNI stabilisation factor `beta` in [0, 1] (used by `Msnni` and `VcMsnni`): 1 makes
+    /// the strain energy that of the sub-cells integrated one by one, 0 is plain SNNI.
+    #[serde(default = "default_beta")]
+    pub beta: f64,
+}
+
+/// `beta = 1`: the nodal strain energy equals the sum of the sub-cell energies (Puso et al.
+/// 2008).
+fn default_beta() -> f64 {
+    1.0
 }
 
 /// A kinematic boundary.
@@ -405,6 +427,13 @@ impl Scenario {
                      node, corners included, needs >= 4 non-coplanar neighbours strictly inside \
                      the support; use >= {MIN_SUPPORT}"
                 ),
+            ));
+        }
+        let beta = self.discretisation.beta;
+        if !(0.0..=1.0).contains(&beta) {
+            return Err(Problem::new(
+                "discretisation.beta",
+                format!("MSNNI stabilisation factor must lie in [0, 1], got {beta}"),
             ));
         }
         let mut normals = Vec::with_capacity(self.boundaries.len());

@@ -1,5 +1,6 @@
-//! Semi-Lagrangian reproducing-kernel shape functions with a linear basis
-//! (seed eqs. 111–114; Chen et al. 1996; DESIGN.md §2.3).
+//! Semi-Lagrangian reproducing-kernel shape functions with a linear basis (seed eqs.
+//! 111–114; Chen et al. 1996; DESIGN.md §2.3), and implicit gradients with a quadratic basis
+//! ([`implicit_gradients_at`], seed eq. 35).
 //!
 //! ```text
 //! Psi_I(x) = H(0)^T M(x)^-1 H(x - x_I) phi_a(x - x_I)
@@ -35,6 +36,9 @@ pub struct SingularMoment {
     pub covering_nodes: usize,
     /// 1-norm condition estimate of the moment matrix (infinite when singular).
     pub condition: f64,
+    /// Number of basis terms: 4 for the linear basis, 10 for the quadratic basis of the
+    /// implicit gradients.
+    pub basis_terms: usize,
 }
 
 impl std::fmt::Display for SingularMoment {
@@ -42,8 +46,17 @@ impl std::fmt::Display for SingularMoment {
         write!(
             f,
             "moment matrix at ({:.6e}, {:.6e}, {:.6e}) is singular or ill-conditioned \
-             (condition {:.3e}, {} covering nodes): too few neighbours for a linear basis",
-            self.point.x, self.point.y, self.point.z, self.condition, self.covering_nodes
+             (condition {:.3e}, {} covering nodes): too few neighbours for a {} basis",
+            self.point.x,
+            self.point.y,
+            self.point.z,
+            self.condition,
+            self.covering_nodes,
+            if self.basis_terms == 4 {
+                "linear"
+            } else {
+                "quadratic (implicit-gradient)"
+            }
         )
     }
 }
@@ -63,6 +76,7 @@ fn invert(m: &DMat4, point: DVec3, covering_nodes: usize) -> Result<DMat4, Singu
         point,
         covering_nodes,
         condition,
+        basis_terms: 4,
     };
     if covering_nodes < 4 || det.abs() <= f64::MIN_POSITIVE || !det.is_finite() {
         return Err(fail(f64::INFINITY));
@@ -432,4 +446,185 @@ fn gradients_with(
         values[k] = bh * phi;
     }
     Ok(())
+}
+
+/// Number of terms of the quadratic basis.
+const QUADRATIC_TERMS: usize = 10;
+
+/// Entries of the symmetric second-derivative operator, in the order `xx, yy, zz, xy, yz, zx`.
+pub type Hessian = [f64; 6];
+
+/// Implicit-gradient RK functions at the reference point `x` of `separations` (`x - x_k`),
+/// with a quadratic basis (seed eq. 35; Chen et al. 2004, Hillman & Chen 2015): weights
+/// `Psi_I^{∇α}(x)` with `sum_I Psi_I^{∇α}(x) p(x_I) = D^α p(x)` for every polynomial `p` of
+/// degree two, for the first derivatives (`first[k]`) and the second derivatives
+/// (`second[k]`, [`Hessian`] order) of every real entry `k`.
+///
+/// With `Q(u) = [1, u_x, u_y, u_z, u_x²/2, u_y²/2, u_z²/2, u_x u_y, u_y u_z, u_z u_x]`,
+/// `u = (x_I - x) / a`, Taylor's theorem gives `p(x_I) = sum_β a^|β| Q_β(u_I) D^β p(x)`, so
+/// `Psi_I^{∇α} = a^-|α| (M^-1 e_α) . Q(u_I) phi_I` with `M = sum_I Q Q^T phi_I`. Only the
+/// moment matrix at `x` is formed: no derivative of it, and no derivative of the kernel.
+pub fn implicit_gradients_at(
+    x: DVec3,
+    separations: &Separations,
+    kernel: &Kernel,
+    first: &mut [DVec3],
+    second: &mut [Hessian],
+) -> Result<(), SingularMoment> {
+    match kernel.kind {
+        KernelKind::CubicBSpline => implicit_gradients_with(
+            |z| Kernel::profile(KernelKind::CubicBSpline, z).0,
+            x,
+            separations,
+            kernel.radius,
+            first,
+            second,
+        ),
+        KernelKind::QuarticBSpline => implicit_gradients_with(
+            |z| Kernel::profile(KernelKind::QuarticBSpline, z).0,
+            x,
+            separations,
+            kernel.radius,
+            first,
+            second,
+        ),
+    }
+}
+
+/// The quadratic monomials `Q(u)` of [`implicit_gradients_at`].
+#[inline(always)]
+fn quadratic_basis(u: f64, v: f64, w: f64) -> [f64; QUADRATIC_TERMS] {
+    [
+        1.0,
+        u,
+        v,
+        w,
+        0.5 * u * u,
+        0.5 * v * v,
+        0.5 * w * w,
+        u * v,
+        v * w,
+        w * u,
+    ]
+}
+
+/// [`implicit_gradients_at`] for one kernel profile, monomorphised.
+#[inline(always)]
+fn implicit_gradients_with(
+    profile: impl Fn(f64) -> f64,
+    x: DVec3,
+    separations: &Separations,
+    radius: f64,
+    first: &mut [DVec3],
+    second: &mut [Hessian],
+) -> Result<(), SingularMoment> {
+    const T: usize = QUADRATIC_TERMS;
+    let inv_a = 1.0 / radius;
+    let n = separations.len;
+    let (sx, sy, sz) = (&separations.x, &separations.y, &separations.z);
+    // `u = (x_k - x) / a` is minus the stored separation, scaled.
+    let sample = |k: usize| {
+        let (u, v, w) = (-sx[k] * inv_a, -sy[k] * inv_a, -sz[k] * inv_a);
+        let phi = profile((u * u + v * v + w * w).sqrt());
+        (quadratic_basis(u, v, w), phi)
+    };
+    let mut m = [[0.0f64; T]; T];
+    let mut covering = 0usize;
+    for k in 0..n {
+        let (q, phi) = sample(k);
+        if phi == 0.0 {
+            continue;
+        }
+        covering += 1;
+        for i in 0..T {
+            let qi = q[i] * phi;
+            for j in i..T {
+                m[i][j] += qi * q[j];
+            }
+        }
+    }
+    for i in 1..T {
+        let (upper, lower) = m.split_at_mut(i);
+        for (j, row) in upper.iter().enumerate() {
+            lower[0][j] = row[i];
+        }
+    }
+    let inverse = invert_dense(&m);
+    let condition = inverse
+        .as_ref()
+        .map_or(f64::INFINITY, |inv| norm1_dense(&m) * norm1_dense(inv));
+    let (Some(inv), true) = (inverse, covering >= T && condition <= MAX_CONDITION) else {
+        return Err(SingularMoment {
+            point: x,
+            covering_nodes: covering,
+            condition,
+            basis_terms: T,
+        });
+    };
+    // Columns of M^-1 for the derivatives (M is symmetric, so rows will do), scaled by a^-|α|.
+    let inv_a2 = inv_a * inv_a;
+    let row = |i: usize, scale: f64| -> [f64; T] { std::array::from_fn(|j| inv[i][j] * scale) };
+    let d1 = [row(1, inv_a), row(2, inv_a), row(3, inv_a)];
+    let d2 = [
+        row(4, inv_a2),
+        row(5, inv_a2),
+        row(6, inv_a2),
+        row(7, inv_a2),
+        row(8, inv_a2),
+        row(9, inv_a2),
+    ];
+    let dot = |b: &[f64; T], q: &[f64; T]| -> f64 { b.iter().zip(q).map(|(b, q)| b * q).sum() };
+    for k in 0..n {
+        let (q, phi) = sample(k);
+        if phi == 0.0 {
+            first[k] = DVec3::ZERO;
+            second[k] = [0.0; 6];
+            continue;
+        }
+        first[k] = DVec3::new(dot(&d1[0], &q), dot(&d1[1], &q), dot(&d1[2], &q)) * phi;
+        second[k] = std::array::from_fn(|m| dot(&d2[m], &q) * phi);
+    }
+    Ok(())
+}
+
+/// 1-norm of a dense square matrix.
+fn norm1_dense<const T: usize>(m: &[[f64; T]; T]) -> f64 {
+    (0..T)
+        .map(|j| (0..T).map(|i| m[i][j].abs()).sum::<f64>())
+        .fold(0.0, f64::max)
+}
+
+/// Inverse of a dense square matrix by Gauss–Jordan elimination with partial pivoting, or
+/// `None` if a pivot vanishes.
+fn invert_dense<const T: usize>(m: &[[f64; T]; T]) -> Option<[[f64; T]; T]> {
+    let mut a = *m;
+    let mut inv = [[0.0; T]; T];
+    for (i, row) in inv.iter_mut().enumerate() {
+        row[i] = 1.0;
+    }
+    for col in 0..T {
+        let pivot = (col..T).max_by(|&i, &j| a[i][col].abs().total_cmp(&a[j][col].abs()))?;
+        if a[pivot][col].abs() <= f64::MIN_POSITIVE || a[pivot][col].is_nan() {
+            return None;
+        }
+        a.swap(col, pivot);
+        inv.swap(col, pivot);
+        let p = 1.0 / a[col][col];
+        for j in 0..T {
+            a[col][j] *= p;
+            inv[col][j] *= p;
+        }
+        for i in 0..T {
+            if i != col {
+                let f = a[i][col];
+                if f != 0.0 {
+                    for j in 0..T {
+                        a[i][j] -= f * a[col][j];
+                        inv[i][j] -= f * inv[col][j];
+                    }
+                }
+            }
+        }
+    }
+    Some(inv)
 }

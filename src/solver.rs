@@ -17,10 +17,14 @@ use glam::{DMat3, DVec3};
 use rayon::prelude::*;
 
 use crate::geometry;
-use crate::integration::{self, ShapeFailure};
+use crate::integration::{
+    self, row_gradient, row_stabilisation_gradients, stabilisation_weights, BoundaryFacets,
+    GradientOperator, ShapeFailure,
+};
 use crate::kernel::Kernel;
 use crate::neighbours::{NeighbourList, SearchGroup, VerletSearch};
 use crate::particles::{Body, Particles};
+use crate::scatter::{Scatter, TASKS};
 use crate::scenario::{Boundary, Discretisation, Scenario};
 
 /// The stages of one step, in the order they run (DESIGN.md §2).
@@ -34,7 +38,7 @@ pub enum Stage {
     ShapeFunctions,
     /// Velocity gradient, objective stress update, return map, volume update.
     Stress,
-    /// Internal force `f_I = sum_L B_I(x_L)^T sigma_L V_L`.
+    /// Internal force `f_I = sum_L B_I(x_L)^T sigma_L V_L` (+ stabilisation).
     InternalForce,
     /// Stable time step from the current wave speed.
     TimeStep,
@@ -109,7 +113,8 @@ pub struct EnergyLedger {
 pub struct Energies {
     /// `sum 1/2 m |v^n|^2` with `v^n` the mean of the two half-step velocities.
     pub kinetic: f64,
-    /// `sum V (p^2 / 2K + s:s / 4G)`.
+    /// `sum V (p^2 / 2K + s:s / 4G)`, plus the stabilisation strain energy
+    /// `sum_L sum_k W_Lk e(sigma^s_Lk)` of the stabilised schemes.
     pub elastic: f64,
     /// Plastic work, `sum_steps sum V K(ep) dep`.
     pub plastic: f64,
@@ -184,25 +189,38 @@ pub struct Simulation {
     pub stage_times: StageTimes,
     /// Kinetic energy at t = 0 (J).
     pub initial_kinetic: f64,
+    /// Boundary points of the variationally consistent correction (empty for the other
+    /// schemes).
+    pub facets: BoundaryFacets,
+    /// Stabilisation stresses `sigma^s_Lk`, `k = x, y, z`, of the stabilised schemes (empty
+    /// for the others), updated in rate form with the elastic moduli (see
+    /// [`Simulation::step`]).
+    pub stabilisation_stress: Vec<[DMat3; 3]>,
     neighbours: NeighbourList,
     search: VerletSearch,
-    gradients: Vec<DVec3>,
+    operator: GradientOperator,
+    velocity_gradient: Vec<DMat3>,
     force: Vec<DVec3>,
-    force_parts: Vec<Vec<DVec3>>,
+    force_scatter: Scatter<DVec3>,
 }
-
-/// Number of partial force arrays of the internal-force scatter (fixed, not the thread
-/// count, so that results do not depend on the number of threads).
-pub const FORCE_TASKS: usize = 8;
 
 impl Simulation {
     /// Generate the particles of every body of a (validated) scenario and set up the loop.
     pub fn new(scenario: &Scenario) -> Self {
         let mut particles = Particles::default();
         let mut bodies = Vec::with_capacity(scenario.bodies.len());
+        let mut facets = BoundaryFacets::default();
+        let kind = scenario.discretisation.integration;
         for (b, spec) in scenario.bodies.iter().enumerate() {
             let generated = geometry::generate(&spec.shape, spec.spacing);
             let start = particles.len();
+            let lattice_steps = geometry::lattice_steps(&spec.shape, spec.spacing);
+            if kind.variationally_consistent() {
+                facets.extend(
+                    start,
+                    &geometry::exposed_faces(&generated.positions, lattice_steps),
+                );
+            }
             particles.push_nodes(
                 &generated.positions,
                 generated.volume,
@@ -220,7 +238,7 @@ impl Simulation {
                     scenario.discretisation.support * spec.spacing,
                 ),
                 shape: spec.shape,
-                lattice_steps: geometry::lattice_steps(&spec.shape, spec.spacing),
+                lattice_steps,
             });
         }
         let boundaries = scenario
@@ -233,6 +251,7 @@ impl Simulation {
                 },
             })
             .collect();
+        let particles_len = particles.len();
         let mut sim = Self {
             particles,
             bodies,
@@ -246,11 +265,18 @@ impl Simulation {
             ledger: EnergyLedger::default(),
             stage_times: StageTimes::default(),
             initial_kinetic: 0.0,
+            facets,
+            stabilisation_stress: if kind.stabilised() {
+                vec![[DMat3::ZERO; 3]; particles_len]
+            } else {
+                Vec::new()
+            },
             neighbours: NeighbourList::default(),
             search: VerletSearch::default(),
-            gradients: Vec::new(),
+            operator: GradientOperator::default(),
+            velocity_gradient: Vec::new(),
             force: Vec::new(),
-            force_parts: Vec::new(),
+            force_scatter: Scatter::default(),
         };
         sim.dt = sim.next_time_step();
         sim.initial_kinetic = sim.energies().kinetic;
@@ -265,6 +291,22 @@ impl Simulation {
     /// Neighbour pairs stored in the last rebuild.
     pub fn neighbour_pairs(&self) -> usize {
         self.neighbours.pairs()
+    }
+
+    /// The neighbour rows of the last rebuild.
+    pub fn neighbours(&self) -> &NeighbourList {
+        &self.neighbours
+    }
+
+    /// The internal force `f_I` of the last step (N).
+    pub fn internal_force_vector(&self) -> &[DVec3] {
+        &self.force
+    }
+
+    /// The gradient operators of the last shape-function build, aligned with
+    /// [`Self::neighbours`].
+    pub fn operator(&self) -> &GradientOperator {
+        &self.operator
     }
 
     /// Build the neighbour lists and shape functions of the initial configuration, so that a
@@ -358,91 +400,130 @@ impl Simulation {
     /// Stage 3: semi-Lagrangian RK shape functions at the evaluation points of the nodal
     /// integration, reduced to the gradient operator aligned with the neighbour rows.
     pub fn build_shape_functions(&mut self) -> Result<(), StepError> {
-        integration::gradient_operator(
-            self.discretisation.integration,
-            &self.particles,
-            &self.bodies,
-            &self.neighbours,
-            &mut self.gradients,
-        )
-        .map_err(|ShapeFailure { node, cause }| {
-            let (body, particle) = self.locate(node);
-            StepError::Shape {
-                step: self.step,
-                body: body.to_string(),
-                particle,
-                node,
-                cause,
-            }
-        })
+        self.operator
+            .build(
+                self.discretisation.integration,
+                self.discretisation.beta,
+                &self.particles,
+                &self.bodies,
+                &self.neighbours,
+                &self.facets,
+            )
+            .map_err(|ShapeFailure { node, cause }| {
+                let (body, particle) = self.locate(node);
+                StepError::Shape {
+                    step: self.step,
+                    body: body.to_string(),
+                    particle,
+                    node,
+                    cause,
+                }
+            })
     }
 
     /// Stage 4: `L_L = sum_I v_I (x) grad^Psi_I(x_L)`, objective stress update with return map,
     /// plastic work, and `V_L *= exp(dt tr D)` (DESIGN.md §2.5).
+    ///
+    /// The stabilised schemes also advance their stabilisation stresses,
+    /// `sigma^s_k <- R sigma^s_k R^T + dt (lambda tr(D^s_k) I + 2 G D^s_k)` with the node's
+    /// Hughes–Winget rotation `R` and the *elastic* moduli, whatever the material does. In
+    /// linear elasticity this is exactly the stabilisation of NSNI/MSNNI; in the nonlinear
+    /// explicit case the stabilisation is a penalty on the non-uniform part of the strain
+    /// rate (its gradient, or its sub-cell deviation), not a material response, so it is
+    /// kept elastic as in Puso et al. (2008) and Hillman & Chen (2015): it stays active where
+    /// the material has yielded, which is where the spurious modes would grow, and its energy
+    /// is recoverable (booked as elastic energy). Rate form and rotation make it objective.
+    ///
+    /// The VC boundary points' area vectors advance with the nodes' velocity gradients.
     fn update_stress(&mut self) {
         let dt = self.dt;
+        let kind = self.discretisation.integration;
         let p = &mut self.particles;
         let velocity = &p.velocity;
         let neighbours = &self.neighbours;
-        let gradients = &self.gradients;
+        let op = &self.operator;
         let bodies = &self.bodies;
+        let keep_gradient = kind.variationally_consistent();
+        self.velocity_gradient
+            .resize(if keep_gradient { p.len() } else { 0 }, DMat3::ZERO);
+        let mut gradient_out: Vec<Option<&mut DMat3>> = if keep_gradient {
+            self.velocity_gradient.iter_mut().map(Some).collect()
+        } else {
+            (0..p.len()).map(|_| None).collect()
+        };
+        let mut stabilisation_out: Vec<Option<&mut [DMat3; 3]>> = if kind.stabilised() {
+            self.stabilisation_stress.iter_mut().map(Some).collect()
+        } else {
+            (0..p.len()).map(|_| None).collect()
+        };
         p.stress
             .par_iter_mut()
             .zip(p.eps_p.par_iter_mut())
             .zip(p.volume.par_iter_mut())
             .zip(p.plastic_work.par_iter_mut())
             .zip(p.body.par_iter())
+            .zip(gradient_out.par_iter_mut())
+            .zip(stabilisation_out.par_iter_mut())
             .enumerate()
-            .for_each(|(node, ((((stress, eps_p), volume), work), &body))| {
-                let mut l = DMat3::ZERO;
-                for (&j, g) in neighbours
-                    .row(node)
-                    .iter()
-                    .zip(&gradients[neighbours.row_range(node)])
-                {
-                    let v = velocity[j as usize];
-                    l += DMat3::from_cols(v * g.x, v * g.y, v * g.z);
-                }
-                let update = bodies[body as usize]
-                    .material
-                    .update_stress(stress, eps_p, l, dt);
-                let trace_d = l.x_axis.x + l.y_axis.y + l.z_axis.z;
-                *volume *= (dt * trace_d).exp();
-                *work += update.plastic_work_density * *volume;
-            });
+            .for_each(
+                |(node, ((((((stress, eps_p), volume), work), &body), l_out), sigma_s))| {
+                    let row = neighbours.row(node);
+                    let range = neighbours.row_range(node);
+                    let l = row_gradient(row, &op.trial[range.clone()], velocity);
+                    let material = &bodies[body as usize].material;
+                    if let Some(sigma_s) = sigma_s {
+                        let w = 0.5 * (l - l.transpose());
+                        let ls = row_stabilisation_gradients(row, &op.second[range], velocity);
+                        for (sk, lk) in sigma_s.iter_mut().zip(ls) {
+                            let dk = 0.5 * (lk + lk.transpose());
+                            *sk = material.elastic_update(sk, w, dk, dt);
+                        }
+                    }
+                    let update = material.update_stress(stress, eps_p, l, dt);
+                    let trace_d = l.x_axis.x + l.y_axis.y + l.z_axis.z;
+                    *volume *= (dt * trace_d).exp();
+                    *work += update.plastic_work_density * *volume;
+                    if let Some(l_out) = l_out {
+                        **l_out = l;
+                    }
+                },
+            );
+        if keep_gradient {
+            self.facets.advance(&self.velocity_gradient, dt);
+        }
     }
 
-    /// Stage 5: `f_I = sum_L B_I(x_L)^T sigma_L V_L`, scattered from the rows of `L` into
-    /// [`FORCE_TASKS`] per-task arrays (reused from step to step) that are then summed in a
-    /// fixed order, so the force is bitwise the same whatever the number of threads.
+    /// Stage 5: `f_I = sum_L B_I(x_L)^T sigma_L V_L + sum_L sum_k W_Lk sigma^s_Lk S_I(x_L) e_k`
+    /// with the test gradients `B` ([`GradientOperator::test_gradients`]) and, for the
+    /// stabilised schemes, the stabilisation operators `S` and weights `W`
+    /// ([`crate::integration`]). Scattered from the rows of `L` in a fixed order
+    /// ([`Scatter`]), so the force is bitwise the same whatever the number of threads.
     fn internal_force(&mut self) {
         let n = self.nodes();
+        let kind = self.discretisation.integration;
+        let beta = self.discretisation.beta;
         let p = &self.particles;
         let neighbours = &self.neighbours;
-        let gradients = &self.gradients;
-        let chunk = n.div_ceil(FORCE_TASKS).max(1);
-        self.force_parts.resize(FORCE_TASKS, Vec::new());
-        self.force_parts
-            .par_iter_mut()
-            .enumerate()
-            .for_each(|(task, f)| {
-                f.clear();
-                f.resize(n, DVec3::ZERO);
-                for node in (task * chunk).min(n)..((task + 1) * chunk).min(n) {
-                    let sv = p.stress[node] * p.volume[node];
-                    for (&j, g) in neighbours
-                        .row(node)
-                        .iter()
-                        .zip(&gradients[neighbours.row_range(node)])
-                    {
-                        f[j as usize] += sv * *g;
-                    }
+        let op = &self.operator;
+        let gradients = op.test_gradients();
+        let stabilisation = &self.stabilisation_stress;
+        self.force_scatter.add(n, n, &mut self.force, |node, f| {
+            let sv = p.stress[node] * p.volume[node];
+            let row = neighbours.row(node);
+            let range = neighbours.row_range(node);
+            for (&j, g) in row.iter().zip(&gradients[range.clone()]) {
+                f[j as usize] += sv * *g;
+            }
+            if kind.stabilised() {
+                let w = stabilisation_weights(kind, p.volume[node], beta);
+                let [s0, s1, s2] = stabilisation[node];
+                let (s0, s1, s2) = (s0 * w.x, s1 * w.y, s2 * w.z);
+                for (&j, h) in row.iter().zip(&op.second[range]) {
+                    f[j as usize] += s0 * DVec3::new(h[0], h[3], h[5])
+                        + s1 * DVec3::new(h[3], h[1], h[4])
+                        + s2 * DVec3::new(h[5], h[4], h[2]);
                 }
-            });
-        let parts = &self.force_parts;
-        self.force.resize(n, DVec3::ZERO);
-        self.force.par_iter_mut().enumerate().for_each(|(i, f)| {
-            *f = parts.iter().map(|part| part[i]).sum();
+            }
         });
     }
 
@@ -469,12 +550,13 @@ impl Simulation {
     pub fn stable_time_step(&self) -> f64 {
         let p = &self.particles;
         let bodies = &self.bodies;
+        let stiffening = &self.operator.stiffening;
         let min = (0..p.len())
             .into_par_iter()
             .map(|i| {
                 let body = &bodies[p.body[i] as usize];
                 let c = body.material.wave_speed(p.mass[i] / p.volume[i]);
-                p.volume[i].cbrt() / c
+                p.volume[i].cbrt() / (c * stiffening.get(i).copied().unwrap_or(1.0))
             })
             .reduce(|| f64::INFINITY, f64::min);
         self.cfl * min
@@ -579,6 +661,7 @@ impl Simulation {
 
     /// The energies at `t^n`, each computed on its own.
     pub fn energies(&self) -> Energies {
+        let (kind, beta) = (self.discretisation.integration, self.discretisation.beta);
         let p = &self.particles;
         let bodies = &self.bodies;
         let (kinetic, elastic, plastic) = (0..p.len())
@@ -586,9 +669,16 @@ impl Simulation {
             .map(|i| {
                 let v = 0.5 * (p.velocity[i] + p.previous_velocity[i]);
                 let material = &bodies[p.body[i] as usize].material;
+                let mut elastic = material.elastic_energy_density(&p.stress[i]) * p.volume[i];
+                if let Some(sigma_s) = self.stabilisation_stress.get(i) {
+                    let w = stabilisation_weights(kind, p.volume[i], beta);
+                    for k in 0..3 {
+                        elastic += w[k] * material.elastic_energy_density(&sigma_s[k]);
+                    }
+                }
                 (
                     0.5 * p.mass[i] * v.length_squared(),
-                    material.elastic_energy_density(&p.stress[i]) * p.volume[i],
+                    elastic,
                     p.plastic_work[i],
                 )
             })
@@ -623,11 +713,14 @@ impl Simulation {
 /// fixed 32 MiB for the program itself. Needs no particles, so it can refuse a run before
 /// allocating them.
 pub fn estimated_memory_bytes(discretisation: &Discretisation, bodies: &[(f64, f64)]) -> f64 {
-    let node_state = std::mem::size_of::<DVec3>() * (4 + FORCE_TASKS + 1)
+    let node_state = std::mem::size_of::<DVec3>() * (4 + TASKS + 1)
         + std::mem::size_of::<DMat3>()
         + std::mem::size_of::<f64>() * 4
         + std::mem::size_of::<u32>();
-    let per_pair = 2 * std::mem::size_of::<u32>() + std::mem::size_of::<DVec3>();
+    let kind = discretisation.integration;
+    let per_pair = 2 * std::mem::size_of::<u32>()
+        + std::mem::size_of::<DVec3>() * (1 + kind.variationally_consistent() as usize)
+        + std::mem::size_of::<crate::shape::Hessian>() * kind.stabilised() as usize;
     let per_candidate =
         2.0 * std::mem::size_of::<u32>() as f64 * (1.0 + crate::neighbours::SKIN_FRACTION).powi(3);
     let program = 32.0 * (1u64 << 20) as f64;

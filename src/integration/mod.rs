@@ -2,26 +2,44 @@
 //! (DESIGN.md §2.4, seed §"Nodal integration").
 //!
 //! Every scheme produces, for each node `L` and each neighbour `I` in row `L` of the
-//! neighbour list, a vector `grad^Psi_I(x_L)` stored aligned with the CSR indices. The same
-//! operator gives the velocity gradient `L_L = sum_I v_I (x) grad^Psi_I(x_L)` and the internal
-//! force `f_I = sum_L B_I(x_L)^T sigma_L V_L` (seed eq. 55 and the discrete equilibrium
-//! equation), which keeps the discretisation variationally consistent in the sense of
-//! using one test/trial gradient for both.
+//! neighbour list, a vector `grad^Psi_I(x_L)` stored aligned with the CSR indices
+//! ([`GradientOperator::trial`]). It gives the velocity gradient
+//! `L_L = sum_I v_I (x) grad^Psi_I(x_L)` and, unless the test functions are corrected
+//! ([`vc`]), also the internal force `f_I = sum_L B_I(x_L)^T sigma_L V_L` (seed eq. 55 and the
+//! discrete equilibrium equation).
 //!
 //! - [`dni`]: direct nodal integration, the direct gradient at the node.
 //! - [`snni`]: stabilised non-conforming nodal integration, the gradient smoothed over a
 //!   cubic nodal cell of the node's current volume.
+//! - [`nsni`]: naturally stabilised nodal integration, implicit gradients at the node plus a
+//!   strain-gradient term weighted by the second moments of the nodal cell.
+//! - [`msnni`]: modified SNNI, the SNNI gradient plus a penalty on the difference to
+//!   half-cell gradients.
+//! - [`vc`]: the variationally consistent correction of the test-function gradients, for
+//!   any of the above (`VcSnni`, `VcNsni`, `VcMsnni`).
+//!
+//! The stabilised schemes add a second operator ([`GradientOperator::second`]): per pair a
+//! symmetric matrix `S_I(x_L)` whose columns `S_I e_k` give stabilisation strain rates
+//! `D^s_Lk = sym sum_I v_I (x) S_I(x_L) e_k` with weights `W_Lk` ([`stabilisation_weights`]),
+//! so that the strain energy gains `sum_L sum_k W_Lk eps^s_Lk : C : eps^s_Lk / 2` and the
+//! internal force `sum_L sum_k W_Lk sigma^s_Lk S_I(x_L) e_k`.
 
 pub mod dni;
+pub mod msnni;
+pub mod nsni;
 pub mod snni;
+pub mod vc;
 
-use glam::DVec3;
+use glam::{DMat3, DVec3, DVec4};
 use rayon::prelude::*;
 
 use crate::neighbours::{split_rows_mut, NeighbourList};
 use crate::particles::{Body, Particles};
+use crate::scatter::Scatter;
 use crate::scenario::IntegrationKind;
-use crate::shape::{Separations, SingularMoment};
+use crate::shape::{Hessian, Separations, SingularMoment};
+
+pub use vc::BoundaryFacets;
 
 /// Shape functions could not be built for one node's integration point.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -32,55 +50,293 @@ pub struct ShapeFailure {
     pub cause: SingularMoment,
 }
 
-/// Neighbour search radius that a scheme needs so that row `L` holds every node whose
-/// support (radius `kernel_radius`) covers any of `L`'s evaluation points; `cell` is the
-/// nodal-cell edge `V_L^(1/3)` (or the largest one, for a whole body).
-pub fn search_radius(kind: IntegrationKind, kernel_radius: f64, cell: f64) -> f64 {
-    match kind {
-        IntegrationKind::Dni => kernel_radius,
-        IntegrationKind::Snni => snni::search_radius(kernel_radius, cell),
+impl IntegrationKind {
+    /// The scheme without the variationally consistent correction.
+    pub fn base(self) -> IntegrationKind {
+        match self {
+            IntegrationKind::VcSnni => IntegrationKind::Snni,
+            IntegrationKind::VcNsni => IntegrationKind::Nsni,
+            IntegrationKind::VcMsnni => IntegrationKind::Msnni,
+            other => other,
+        }
+    }
+
+    /// Whether the test-function gradients are corrected ([`vc`]).
+    pub fn variationally_consistent(self) -> bool {
+        self.base() != self
+    }
+
+    /// Whether the scheme has a stabilisation term ([`GradientOperator::second`]).
+    pub fn stabilised(self) -> bool {
+        matches!(self.base(), IntegrationKind::Nsni | IntegrationKind::Msnni)
     }
 }
 
-/// Build the gradient operator of scheme `kind` for every node, aligned with
-/// `neighbours.indices`.
-pub fn gradient_operator(
+/// Stabilisation weights `W_Lk` of a node of current volume `volume` (zero for schemes
+/// without stabilisation): the cell's second moments for NSNI, `beta V_L / 3` for MSNNI.
+pub fn stabilisation_weights(kind: IntegrationKind, volume: f64, beta: f64) -> DVec3 {
+    match kind.base() {
+        IntegrationKind::Nsni => nsni::weights(volume),
+        IntegrationKind::Msnni => msnni::weights(volume, beta),
+        _ => DVec3::ZERO,
+    }
+}
+
+/// Neighbour search radius that a scheme needs so that row `L` holds every node whose
+/// support (radius `kernel_radius`) covers any of `L`'s evaluation points; `cell` is the
+/// nodal-cell edge `V_L^(1/3)` (or the largest one, for a whole body). The cell faces of
+/// SNNI and MSNNI, and the boundary points of the VC correction, lie half a cell from the
+/// node.
+pub fn search_radius(kind: IntegrationKind, kernel_radius: f64, cell: f64) -> f64 {
+    match kind {
+        IntegrationKind::Dni | IntegrationKind::Nsni => kernel_radius,
+        _ => snni::search_radius(kernel_radius, cell),
+    }
+}
+
+/// `S e_k` for a symmetric matrix stored in [`Hessian`] order.
+#[inline(always)]
+pub fn hessian_column(s: &Hessian, k: usize) -> DVec3 {
+    match k {
+        0 => DVec3::new(s[0], s[3], s[5]),
+        1 => DVec3::new(s[3], s[1], s[4]),
+        _ => DVec3::new(s[5], s[4], s[2]),
+    }
+}
+
+/// `sum_I v_I (x) g_I` over one row.
+#[inline(always)]
+pub fn row_gradient(row: &[u32], gradients: &[DVec3], velocity: &[DVec3]) -> DMat3 {
+    let mut l = DMat3::ZERO;
+    for (&j, g) in row.iter().zip(gradients) {
+        let v = velocity[j as usize];
+        l += DMat3::from_cols(v * g.x, v * g.y, v * g.z);
+    }
+    l
+}
+
+/// `sum_I v_I (x) S_I e_k` over one row, for `k = 0, 1, 2`.
+#[inline(always)]
+pub fn row_stabilisation_gradients(
+    row: &[u32],
+    second: &[Hessian],
+    velocity: &[DVec3],
+) -> [DMat3; 3] {
+    let mut l = [DMat3::ZERO; 3];
+    for (&j, s) in row.iter().zip(second) {
+        let v = velocity[j as usize];
+        for (k, lk) in l.iter_mut().enumerate() {
+            let g = hessian_column(s, k);
+            *lk += DMat3::from_cols(v * g.x, v * g.y, v * g.z);
+        }
+    }
+    l
+}
+
+/// The gradient operators of one step, aligned with the neighbour rows, and the scratch
+/// that builds them (kept from step to step).
+#[derive(Clone, Debug, Default)]
+pub struct GradientOperator {
+    /// Trial gradients `grad^Psi_I(x_L)`: they give the velocity gradient.
+    pub trial: Vec<DVec3>,
+    /// Corrected test gradients `grad^Psi_I(x_L) + xi_I phi_I(x_L)` ([`vc`]); empty unless
+    /// the scheme is variationally consistent.
+    pub test: Vec<DVec3>,
+    /// Stabilisation operators `S_I(x_L)`; empty unless the scheme is stabilised.
+    pub second: Vec<Hessian>,
+    /// Boundary integrals `b_I = sum_B Psi_I(x_B) n_B A_B` per node ([`vc`]); empty unless
+    /// the scheme is variationally consistent.
+    pub boundary_integral: Vec<DVec3>,
+    /// Per node, how much the stabilisation stiffens it: `sqrt(1 + sum_k (W_Lk / V_L)
+    /// sum_I |S_I e_k|^2 / sum_I |grad^Psi_I|^2)`, the ratio of the two terms' contributions
+    /// to a Rayleigh quotient of a mode concentrated on the row, used to shorten the stable
+    /// step ([`crate::solver::Simulation::stable_time_step`]); empty unless stabilised.
+    pub stiffening: Vec<f64>,
+    facet_values: Vec<f64>,
+    facet_offsets: Vec<usize>,
+    boundary_scatter: Scatter<DVec3>,
+    moment_scatter: Scatter<DVec4>,
+    moments: Vec<DVec4>,
+    xi: Vec<DVec3>,
+}
+
+impl GradientOperator {
+    /// The gradients that the internal force uses: [`Self::test`] if corrected, else
+    /// [`Self::trial`].
+    pub fn test_gradients(&self) -> &[DVec3] {
+        if self.test.is_empty() {
+            &self.trial
+        } else {
+            &self.test
+        }
+    }
+
+    /// Build the operators of scheme `kind` (MSNNI factor `beta`) for every node, aligned
+    /// with `neighbours.indices`; `facets` are the boundary points of the VC correction.
+    #[allow(clippy::too_many_arguments)]
+    pub fn build(
+        &mut self,
+        kind: IntegrationKind,
+        beta: f64,
+        particles: &Particles,
+        bodies: &[Body],
+        neighbours: &NeighbourList,
+        facets: &BoundaryFacets,
+    ) -> Result<(), ShapeFailure> {
+        node_operators(
+            kind,
+            particles,
+            bodies,
+            neighbours,
+            &mut self.trial,
+            &mut self.second,
+        )?;
+        self.stiffening.clear();
+        if kind.stabilised() {
+            let (trial, second) = (&self.trial, &self.second);
+            self.stiffening
+                .par_extend((0..particles.len()).into_par_iter().map(|node| {
+                    let range = neighbours.row_range(node);
+                    let main: f64 = trial[range.clone()]
+                        .iter()
+                        .map(|g| g.length_squared())
+                        .sum();
+                    let w = stabilisation_weights(kind, particles.volume[node], beta)
+                        / particles.volume[node];
+                    let stab: f64 = second[range]
+                        .iter()
+                        .map(|h| {
+                            (0..3)
+                                .map(|k| w[k] * hessian_column(h, k).length_squared())
+                                .sum::<f64>()
+                        })
+                        .sum();
+                    (1.0 + stab / main).sqrt()
+                }));
+        }
+        if kind.variationally_consistent() {
+            vc::correct(self, particles, bodies, neighbours, facets)?;
+        } else {
+            self.test.clear();
+            self.boundary_integral.clear();
+        }
+        Ok(())
+    }
+}
+
+/// The uncorrected trial gradients (and stabilisation operators) of every node.
+fn node_operators(
     kind: IntegrationKind,
     particles: &Particles,
     bodies: &[Body],
     neighbours: &NeighbourList,
     gradients: &mut Vec<DVec3>,
+    second: &mut Vec<Hessian>,
 ) -> Result<(), ShapeFailure> {
     gradients.clear();
     gradients.resize(neighbours.pairs(), DVec3::ZERO);
+    second.clear();
+    if kind.stabilised() {
+        second.resize(neighbours.pairs(), [0.0; 6]);
+    }
     let rows = split_rows_mut(gradients, &neighbours.offsets);
-    rows.into_par_iter().enumerate().try_for_each_init(
-        || (Vec::new(), Separations::default()),
-        |(scratch, separations): &mut (Vec<f64>, Separations), (node, row_gradients)| {
-            let body = &bodies[particles.body[node] as usize];
+    let second_rows: Vec<Option<&mut [Hessian]>> = if kind.stabilised() {
+        split_rows_mut(second, &neighbours.offsets)
+            .into_iter()
+            .map(Some)
+            .collect()
+    } else {
+        (0..rows.len()).map(|_| None).collect()
+    };
+    rows.into_par_iter()
+        .zip(second_rows)
+        .enumerate()
+        .try_for_each_init(
+            || (Vec::new(), Separations::default()),
+            |(scratch, separations): &mut (Vec<f64>, Separations),
+             (node, (row_gradients, row_second))| {
+                let body = &bodies[particles.body[node] as usize];
+                let row = neighbours.row(node);
+                let x = particles.position[node];
+                let positions = &particles.position;
+                let kernel = &body.kernel;
+                let volume = particles.volume[node];
+                let result = match (kind.base(), row_second) {
+                    (IntegrationKind::Dni, _) => dni::node_gradients(
+                        x,
+                        row,
+                        positions,
+                        kernel,
+                        separations,
+                        scratch,
+                        row_gradients,
+                    ),
+                    (IntegrationKind::Nsni, Some(row_second)) => nsni::node_gradients(
+                        x,
+                        row,
+                        positions,
+                        kernel,
+                        separations,
+                        scratch,
+                        row_gradients,
+                        row_second,
+                    ),
+                    (_, row_second) => snni::node_gradients(
+                        x,
+                        volume,
+                        row,
+                        positions,
+                        kernel,
+                        separations,
+                        scratch,
+                        row_gradients,
+                        row_second,
+                    ),
+                };
+                result.map_err(|cause| ShapeFailure { node, cause })
+            },
+        )
+}
+
+/// The discrete strain energy `a(u, u) / 2` of a displacement field `u` under the linear
+/// elastic moduli of each body, node by node (seed eq. 55 and §"Nodal integration"; for the
+/// stabilised schemes including the stabilisation term): node `L` contributes
+/// `V_L eps_L : C : eps_L / 2 + sum_k W_Lk eps^s_Lk : C : eps^s_Lk / 2`, with
+/// `eps_L = sym sum_I u_I (x) grad^Psi_I(x_L)` and `eps^s_Lk = sym sum_I u_I (x) S_I e_k`.
+/// This is the quadratic form the internal force derives from, for checking which
+/// displacement patterns a scheme sees.
+pub fn nodal_strain_energies(
+    kind: IntegrationKind,
+    beta: f64,
+    operator: &GradientOperator,
+    particles: &Particles,
+    bodies: &[Body],
+    neighbours: &NeighbourList,
+    displacement: &[DVec3],
+) -> Vec<f64> {
+    let density = |material: &crate::material::J2Material, l: DMat3| {
+        let eps = 0.5 * (l + l.transpose());
+        let tr = eps.x_axis.x + eps.y_axis.y + eps.z_axis.z;
+        let sq: f64 = eps.to_cols_array().iter().map(|e| e * e).sum();
+        0.5 * material.lame_lambda() * tr * tr + material.shear_modulus() * sq
+    };
+    (0..particles.len())
+        .into_par_iter()
+        .map(|node| {
+            let material = &bodies[particles.body[node] as usize].material;
             let row = neighbours.row(node);
-            let result = match kind {
-                IntegrationKind::Dni => dni::node_gradients(
-                    particles.position[node],
-                    row,
-                    &particles.position,
-                    &body.kernel,
-                    separations,
-                    scratch,
-                    row_gradients,
-                ),
-                IntegrationKind::Snni => snni::node_gradients(
-                    particles.position[node],
-                    particles.volume[node],
-                    row,
-                    &particles.position,
-                    &body.kernel,
-                    separations,
-                    scratch,
-                    row_gradients,
-                ),
-            };
-            result.map_err(|cause| ShapeFailure { node, cause })
-        },
-    )
+            let range = neighbours.row_range(node);
+            let volume = particles.volume[node];
+            let l = row_gradient(row, &operator.trial[range.clone()], displacement);
+            let mut energy = volume * density(material, l);
+            if kind.stabilised() {
+                let w = stabilisation_weights(kind, volume, beta);
+                let ls = row_stabilisation_gradients(row, &operator.second[range], displacement);
+                for k in 0..3 {
+                    energy += w[k] * density(material, ls[k]);
+                }
+            }
+            energy
+        })
+        .collect()
 }

@@ -15,7 +15,7 @@
 use glam::DVec3;
 
 use crate::kernel::Kernel;
-use crate::shape::{self, Separations, SingularMoment};
+use crate::shape::{self, Hessian, Separations, SingularMoment};
 
 /// Search radius covering all six face points: `a + s_max / 2`.
 pub fn search_radius(kernel_radius: f64, max_cell: f64) -> f64 {
@@ -24,6 +24,10 @@ pub fn search_radius(kernel_radius: f64, max_cell: f64) -> f64 {
 
 /// Smoothed gradients `grad~Psi_I(x_L)` for the nodes `row` of node `L` at `x_node` with
 /// current volume `volume`, written to `gradients`; `separations` and `values` are scratch.
+///
+/// With `second` given, also the second differences across the cell,
+/// `c_Ik = [Psi_I(x_L + s/2 e_k) + Psi_I(x_L - s/2 e_k) - 2 Psi_I(x_L)] / s`, as the diagonal
+/// of `second` (the MSNNI sub-cell operator, see [`super::msnni`]).
 #[allow(clippy::too_many_arguments)]
 pub fn node_gradients(
     x_node: DVec3,
@@ -34,6 +38,7 @@ pub fn node_gradients(
     separations: &mut Separations,
     values: &mut Vec<f64>,
     gradients: &mut [DVec3],
+    mut second: Option<&mut [Hessian]>,
 ) -> Result<(), SingularMoment> {
     let s = volume.cbrt();
     separations.fill(x_node, row, positions);
@@ -45,15 +50,34 @@ pub fn node_gradients(
         &separations.y[..n],
         &separations.z[..n],
     );
-    for axis in [DVec3::X, DVec3::Y, DVec3::Z] {
+    if let Some(second) = second.as_deref_mut() {
+        // The centre value enters each axis' second difference twice, with weight -1/s.
+        let c = shape::correction_at_offset(x_node, DVec3::ZERO, separations, kernel, values)?;
+        for k in 0..n {
+            let centre = -2.0 / s * values[k] * c.factor(sx[k], sy[k], sz[k]);
+            second[k] = [centre, centre, centre, 0.0, 0.0, 0.0];
+        }
+    }
+    for (d, axis) in [DVec3::X, DVec3::Y, DVec3::Z].into_iter().enumerate() {
         for sign in [1.0, -1.0] {
             let offset = axis * (0.5 * s * sign);
             let c =
                 shape::correction_at_offset(x_node + offset, offset, separations, kernel, values)?;
             // n_f A_f / V_L = ±e_axis / s; Psi_I(x_f) = phi_I c(r_I).
             let weight = axis * (sign / s);
-            for k in 0..n {
-                gradients[k] += weight * (values[k] * c.factor(sx[k], sy[k], sz[k]));
+            match second.as_deref_mut() {
+                None => {
+                    for k in 0..n {
+                        gradients[k] += weight * (values[k] * c.factor(sx[k], sy[k], sz[k]));
+                    }
+                }
+                Some(second) => {
+                    for k in 0..n {
+                        let psi = values[k] * c.factor(sx[k], sy[k], sz[k]);
+                        gradients[k] += weight * psi;
+                        second[k][d] += psi / s;
+                    }
+                }
             }
         }
     }
