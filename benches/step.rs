@@ -1,6 +1,7 @@
 //! Cost of the step's dominant stages and of one whole step (DESIGN.md §5), on the Taylor
 //! bar at about 4 k nodes (spacing 0.65 mm: 3,456 nodes) and at the paper's resolution
-//! (`taylor_bar.ron`: 30,104 nodes), for DNI and SNNI.
+//! (`taylor_bar.ron`: 30,104 nodes), for every nodal-integration scheme at 4 k nodes and for
+//! the four schemes of the seed's Table 2 (DNI, SNNI, VC-MSNNI, VC-NSNI) at 30 k.
 //! Throughput is reported per node (node-steps per second).
 
 use std::path::Path;
@@ -12,8 +13,12 @@ use slrkpm::solver::Simulation;
 
 fn bars() -> Vec<(&'static str, &'static str, Simulation)> {
     let mut out = Vec::new();
-    for (label, spacing) in [("4k", "0.00065"), ("30k", "0.00033")] {
-        for integration in ["Snni", "Dni"] {
+    const ALL: &[&str] = &[
+        "Dni", "Snni", "Nsni", "Msnni", "VcSnni", "VcNsni", "VcMsnni",
+    ];
+    const TABLE: &[&str] = &["Dni", "Snni", "VcMsnni", "VcNsni"];
+    for (label, spacing, schemes) in [("4k", "0.00065", ALL), ("30k", "0.00033", TABLE)] {
+        for &integration in schemes {
             let scenario = load(
                 Path::new("scenarios/taylor_bar.ron"),
                 &[

@@ -166,6 +166,31 @@ impl J2Material {
         symmetrize(&(rotated + dt * increment))
     }
 
+    /// Objective update over `dt` with the J2 continuum tangent of a node that is flowing
+    /// plastically with deviatoric stress `s` at equivalent plastic strain `eps_p`
+    /// (Simo & Hughes, *Computational Inelasticity*, eq. 2.2.23 with isotropic hardening
+    /// `H = K'(ep)`): [`Self::elastic_update`] less
+    /// `dt 2G (3G / (3G + H)) (N : D) N`, `N = s / |s|` (deviatoric, unit).
+    pub fn plastic_tangent_update(
+        &self,
+        stress: &DMat3,
+        w: DMat3,
+        d: DMat3,
+        dt: f64,
+        s: &DMat3,
+        eps_p: f64,
+    ) -> DMat3 {
+        let elastic = self.elastic_update(stress, w, d, dt);
+        let norm = double_dot(s, s).sqrt();
+        if norm <= 0.0 {
+            return elastic;
+        }
+        let n = *s * (1.0 / norm);
+        let g = self.shear_modulus();
+        let h = self.hardening_modulus(eps_p);
+        elastic - n * (dt * 2.0 * g * (3.0 * g / (3.0 * g + h)) * double_dot(&n, &d))
+    }
+
     /// Advance the Cauchy stress and equivalent plastic strain over `dt` with velocity
     /// gradient `l` (objective rate + radial return).
     ///

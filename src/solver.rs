@@ -17,6 +17,7 @@ use glam::{DMat3, DVec3};
 use rayon::prelude::*;
 
 use crate::geometry;
+use crate::material::deviatoric;
 use crate::integration::{
     self, row_gradient, row_stabilisation_gradients, stabilisation_weights, BoundaryFacets,
     GradientOperator, ShapeFailure,
@@ -113,14 +114,18 @@ pub struct EnergyLedger {
 pub struct Energies {
     /// `sum 1/2 m |v^n|^2` with `v^n` the mean of the two half-step velocities.
     pub kinetic: f64,
-    /// `sum V (p^2 / 2K + s:s / 4G)`, plus the stabilisation strain energy
-    /// `sum_L sum_k W_Lk e(sigma^s_Lk)` of the stabilised schemes.
+    /// `sum V (p^2 / 2K + s:s / 4G)`.
     pub elastic: f64,
     /// Plastic work, `sum_steps sum V K(ep) dep`.
     pub plastic: f64,
+    /// Work done on the stabilisation stresses of NSNI/MSNNI (stored and, where they
+    /// follow the plastic tangent, dissipated), `sum_steps sum_L sum_k W_Lk sigma^s_Lk :
+    /// D^s_Lk dt` with the mid-step stabilisation stress; zero for the other schemes.
+    pub stabilisation: f64,
     /// Work absorbed by wall constraints.
     pub wall: f64,
-    /// `kinetic + elastic + plastic + wall`: constant for a conservative discretisation.
+    /// `kinetic + elastic + plastic + stabilisation + wall`: constant for a conservative
+    /// discretisation.
     pub total: f64,
 }
 
@@ -196,6 +201,8 @@ pub struct Simulation {
     /// for the others), updated in rate form with the elastic moduli (see
     /// [`Simulation::step`]).
     pub stabilisation_stress: Vec<[DMat3; 3]>,
+    /// Work done on each node's stabilisation stresses so far (J); empty unless stabilised.
+    pub stabilisation_work: Vec<f64>,
     neighbours: NeighbourList,
     search: VerletSearch,
     operator: GradientOperator,
@@ -268,6 +275,11 @@ impl Simulation {
             facets,
             stabilisation_stress: if kind.stabilised() {
                 vec![[DMat3::ZERO; 3]; particles_len]
+            } else {
+                Vec::new()
+            },
+            stabilisation_work: if kind.stabilised() {
+                vec![0.0; particles_len]
             } else {
                 Vec::new()
             },
@@ -424,15 +436,21 @@ impl Simulation {
     /// Stage 4: `L_L = sum_I v_I (x) grad^Psi_I(x_L)`, objective stress update with return map,
     /// plastic work, and `V_L *= exp(dt tr D)` (DESIGN.md §2.5).
     ///
-    /// The stabilised schemes also advance their stabilisation stresses,
-    /// `sigma^s_k <- R sigma^s_k R^T + dt (lambda tr(D^s_k) I + 2 G D^s_k)` with the node's
-    /// Hughes–Winget rotation `R` and the *elastic* moduli, whatever the material does. In
-    /// linear elasticity this is exactly the stabilisation of NSNI/MSNNI; in the nonlinear
-    /// explicit case the stabilisation is a penalty on the non-uniform part of the strain
-    /// rate (its gradient, or its sub-cell deviation), not a material response, so it is
-    /// kept elastic as in Puso et al. (2008) and Hillman & Chen (2015): it stays active where
-    /// the material has yielded, which is where the spurious modes would grow, and its energy
-    /// is recoverable (booked as elastic energy). Rate form and rotation make it objective.
+    /// The stabilised schemes also advance their stabilisation stresses `sigma^s_k` (the
+    /// stress conjugate to the strain-rate gradient of NSNI or the half-cell strain-rate
+    /// deviation of MSNNI) in rate form with the node's Hughes–Winget rotation and the
+    /// node's *tangent* moduli: `sigma^s_k <- R sigma^s_k R^T + dt C_t : D^s_k`, with `C_t`
+    /// the elastic moduli, or the J2 continuum tangent
+    /// ([`crate::material::J2Material::plastic_tangent_update`]) in a step where the node
+    /// flows plastically. In linear elasticity this is exactly the NSNI/MSNNI bilinear form.
+    /// In the nonlinear case the stabilisation is the second-order term of the strain energy
+    /// about the node (NSNI) or its sub-cell correction (MSNNI), whose linearisation uses
+    /// the material tangent; with the elastic moduli instead, the penalty on the strain
+    /// gradient in the fully plastic foot is 25 times stiffer than the material there
+    /// (`3G` against `K'(ep)`), which measurably stiffens the bar: the coarse NSNI bar at
+    /// 20 µs had an impact-face radius of 0.589 cm with the elastic moduli against 0.695 cm
+    /// with the tangent (DNI: 0.72 cm). The work done on the stabilisation stresses, stored
+    /// and dissipated, is booked as [`Energies::stabilisation`].
     ///
     /// The VC boundary points' area vectors advance with the nodes' velocity gradients.
     fn update_stress(&mut self) {
@@ -444,6 +462,7 @@ impl Simulation {
         let op = &self.operator;
         let bodies = &self.bodies;
         let keep_gradient = kind.variationally_consistent();
+        let beta = self.discretisation.beta;
         self.velocity_gradient
             .resize(if keep_gradient { p.len() } else { 0 }, DMat3::ZERO);
         let mut gradient_out: Vec<Option<&mut DMat3>> = if keep_gradient {
@@ -451,8 +470,13 @@ impl Simulation {
         } else {
             (0..p.len()).map(|_| None).collect()
         };
-        let mut stabilisation_out: Vec<Option<&mut [DMat3; 3]>> = if kind.stabilised() {
-            self.stabilisation_stress.iter_mut().map(Some).collect()
+        let mut stabilisation_out: Vec<Option<(&mut [DMat3; 3], &mut f64)>> = if kind.stabilised()
+        {
+            self.stabilisation_stress
+                .iter_mut()
+                .zip(self.stabilisation_work.iter_mut())
+                .map(Some)
+                .collect()
         } else {
             (0..p.len()).map(|_| None).collect()
         };
@@ -471,15 +495,27 @@ impl Simulation {
                     let range = neighbours.row_range(node);
                     let l = row_gradient(row, &op.trial[range.clone()], velocity);
                     let material = &bodies[body as usize].material;
-                    if let Some(sigma_s) = sigma_s {
-                        let w = 0.5 * (l - l.transpose());
+                    let update = material.update_stress(stress, eps_p, l, dt);
+                    if let Some((sigma_s, stabilisation_work)) = sigma_s {
+                        let spin = 0.5 * (l - l.transpose());
                         let ls = row_stabilisation_gradients(row, &op.second[range], velocity);
-                        for (sk, lk) in sigma_s.iter_mut().zip(ls) {
+                        let weights = stabilisation_weights(kind, *volume, beta)
+                            * op.stabilisation_scale[node];
+                        let plastic = update.delta_eps_p > 0.0;
+                        let s = deviatoric(stress);
+                        for ((sk, lk), wk) in sigma_s.iter_mut().zip(ls).zip(weights.to_array()) {
                             let dk = 0.5 * (lk + lk.transpose());
-                            *sk = material.elastic_update(sk, w, dk, dt);
+                            let old = *sk;
+                            *sk = if plastic {
+                                material.plastic_tangent_update(sk, spin, dk, dt, &s, *eps_p)
+                            } else {
+                                material.elastic_update(sk, spin, dk, dt)
+                            };
+                            let mid = 0.5 * (old + *sk);
+                            let power: f64 = (0..3).map(|c| mid.col(c).dot(dk.col(c))).sum();
+                            **stabilisation_work += wk * power * dt;
                         }
                     }
-                    let update = material.update_stress(stress, eps_p, l, dt);
                     let trace_d = l.x_axis.x + l.y_axis.y + l.z_axis.z;
                     *volume *= (dt * trace_d).exp();
                     *work += update.plastic_work_density * *volume;
@@ -515,7 +551,8 @@ impl Simulation {
                 f[j as usize] += sv * *g;
             }
             if kind.stabilised() {
-                let w = stabilisation_weights(kind, p.volume[node], beta);
+                let w = stabilisation_weights(kind, p.volume[node], beta)
+                    * op.stabilisation_scale[node];
                 let [s0, s1, s2] = stabilisation[node];
                 let (s0, s1, s2) = (s0 * w.x, s1 * w.y, s2 * w.z);
                 for (&j, h) in row.iter().zip(&op.second[range]) {
@@ -661,7 +698,6 @@ impl Simulation {
 
     /// The energies at `t^n`, each computed on its own.
     pub fn energies(&self) -> Energies {
-        let (kind, beta) = (self.discretisation.integration, self.discretisation.beta);
         let p = &self.particles;
         let bodies = &self.bodies;
         let (kinetic, elastic, plastic) = (0..p.len())
@@ -669,27 +705,22 @@ impl Simulation {
             .map(|i| {
                 let v = 0.5 * (p.velocity[i] + p.previous_velocity[i]);
                 let material = &bodies[p.body[i] as usize].material;
-                let mut elastic = material.elastic_energy_density(&p.stress[i]) * p.volume[i];
-                if let Some(sigma_s) = self.stabilisation_stress.get(i) {
-                    let w = stabilisation_weights(kind, p.volume[i], beta);
-                    for k in 0..3 {
-                        elastic += w[k] * material.elastic_energy_density(&sigma_s[k]);
-                    }
-                }
                 (
                     0.5 * p.mass[i] * v.length_squared(),
-                    elastic,
+                    material.elastic_energy_density(&p.stress[i]) * p.volume[i],
                     p.plastic_work[i],
                 )
             })
             .reduce(|| (0.0, 0.0, 0.0), |a, b| (a.0 + b.0, a.1 + b.1, a.2 + b.2));
+        let stabilisation = self.stabilisation_work.par_iter().sum::<f64>();
         let wall = self.ledger.wall;
         Energies {
             kinetic,
             elastic,
             plastic,
+            stabilisation,
             wall,
-            total: kinetic + elastic + plastic + wall,
+            total: kinetic + elastic + plastic + stabilisation + wall,
         }
     }
 }

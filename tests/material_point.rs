@@ -360,3 +360,32 @@ fn flow_stress_closed_forms() {
         3.0
     );
 }
+
+/// The J2 continuum tangent used for the stabilisation stresses matches the radial return's
+/// own response: from a state flowing plastically (on the yield surface, deviatoric `s`),
+/// a small deviatoric increment `D dt` gives `N : d(sigma) = 2G H / (3G + H) (N : D) dt`
+/// along the flow direction `N = s / |s|` (Simo & Hughes eq. 2.2.23), and `2G D dt` across
+/// it. Checked against `update_stress` for increments 1e-4 of the yield strain, to 1e-3.
+#[test]
+fn plastic_tangent_matches_the_return_map() {
+    for m in all_laws() {
+        let g = m.shear_modulus();
+        let eps_p = 0.05;
+        // A uniaxial-like deviatoric state on the yield surface at eps_p.
+        let dir = DMat3::from_diagonal(DVec3::new(2.0, -1.0, -1.0)) / 6f64.sqrt();
+        let s = dir * (m.flow_stress(eps_p) * (2.0f64 / 3.0).sqrt());
+        let dt = 1e-8;
+        let rate = 1e-4 * m.yield_stress / (2.0 * g) / dt;
+        let across = DMat3::from_diagonal(DVec3::new(0.0, 1.0, -1.0)) / 2f64.sqrt();
+        for d in [dir * rate, across * rate] {
+            let tangent = m.plastic_tangent_update(&s, DMat3::ZERO, d, dt, &s, eps_p) - s;
+            let mut stress = s;
+            let mut ep = eps_p;
+            m.update_stress(&mut stress, &mut ep, d, dt);
+            let actual = stress - s;
+            let err = norm(&(tangent - actual)) / norm(&(2.0 * g * dt * d));
+            println!("{:?}: relative difference {err:.2e}", m.hardening);
+            assert!(err < 1e-3, "{:?}: {err:e}", m.hardening);
+        }
+    }
+}

@@ -82,6 +82,15 @@ pub fn stabilisation_weights(kind: IntegrationKind, volume: f64, beta: f64) -> D
     }
 }
 
+/// Largest stiffening a node's stabilisation may add to the stable step
+/// ([`GradientOperator::stiffening`]). A regular lattice node under NSNI sits at 1.36–1.41
+/// (coarse Taylor bar, t = 0); where a distorted neighbourhood at the bar's foot makes the
+/// quadratic fit, and with it the strain-gradient operator, much stiffer, the node's
+/// stabilisation weight is scaled down to this cap. Measured on the coarse bar with NSNI to
+/// 20 µs: uncapped, the stiffest node cut the step 4.9-fold (2,378 steps); capped, 727
+/// steps, with radius and height changed by 0.3 % and 0.04 %.
+pub const MAX_STIFFENING: f64 = 1.5;
+
 /// Neighbour search radius that a scheme needs so that row `L` holds every node whose
 /// support (radius `kernel_radius`) covers any of `L`'s evaluation points; `cell` is the
 /// nodal-cell edge `V_L^(1/3)` (or the largest one, for a whole body). The cell faces of
@@ -147,11 +156,15 @@ pub struct GradientOperator {
     /// Boundary integrals `b_I = sum_B Psi_I(x_B) n_B A_B` per node ([`vc`]); empty unless
     /// the scheme is variationally consistent.
     pub boundary_integral: Vec<DVec3>,
-    /// Per node, how much the stabilisation stiffens it: `sqrt(1 + sum_k (W_Lk / V_L)
+    /// Per node, how much the stabilisation stiffens it: `sqrt(1 + sum_k (s_L W_Lk / V_L)
     /// sum_I |S_I e_k|^2 / sum_I |grad^Psi_I|^2)`, the ratio of the two terms' contributions
     /// to a Rayleigh quotient of a mode concentrated on the row, used to shorten the stable
-    /// step ([`crate::solver::Simulation::stable_time_step`]); empty unless stabilised.
+    /// step ([`crate::solver::Simulation::stable_time_step`]); at most [`MAX_STIFFENING`];
+    /// empty unless stabilised.
     pub stiffening: Vec<f64>,
+    /// Per node factor `s_L` on the stabilisation weights: 1, or less where the stiffening
+    /// would exceed [`MAX_STIFFENING`]; empty unless stabilised.
+    pub stabilisation_scale: Vec<f64>,
     facet_values: Vec<f64>,
     facet_offsets: Vec<usize>,
     boundary_scatter: Scatter<DVec3>,
@@ -212,6 +225,17 @@ impl GradientOperator {
                         })
                         .sum();
                     (1.0 + stab / main).sqrt()
+                }));
+            self.stabilisation_scale.clear();
+            self.stabilisation_scale
+                .extend(self.stiffening.iter_mut().map(|f| {
+                    if *f > MAX_STIFFENING {
+                        let scale = (MAX_STIFFENING.powi(2) - 1.0) / (*f * *f - 1.0);
+                        *f = MAX_STIFFENING;
+                        scale
+                    } else {
+                        1.0
+                    }
                 }));
         }
         if kind.variationally_consistent() {
@@ -330,7 +354,8 @@ pub fn nodal_strain_energies(
             let l = row_gradient(row, &operator.trial[range.clone()], displacement);
             let mut energy = volume * density(material, l);
             if kind.stabilised() {
-                let w = stabilisation_weights(kind, volume, beta);
+                let w =
+                    stabilisation_weights(kind, volume, beta) * operator.stabilisation_scale[node];
                 let ls = row_stabilisation_gradients(row, &operator.second[range], displacement);
                 for k in 0..3 {
                     energy += w[k] * density(material, ls[k]);
