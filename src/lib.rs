@@ -19,8 +19,9 @@
 //! 9. **measure**: non-finite chokepoint and energies ([`metrics`]).
 //!
 //! Around the loop: scenarios in RON ([`scenario`]), particle lattices ([`geometry`]),
-//! struct-of-arrays state ([`particles`]), and the driver that writes `summary.json` and
-//! `history.csv` ([`run`]).
+//! struct-of-arrays state ([`particles`]), the driver ([`run`]) that hands the recorded
+//! steps to the recorders ([`record`]: `summary.json`, `history.csv`, MCAP, Rerun), and the
+//! plots of a finished run ([`plot`]).
 
 pub mod scenario;
 
@@ -39,4 +40,7 @@ pub mod material;
 pub mod solver;
 
 pub mod metrics;
+pub mod record;
 pub mod run;
+
+pub mod plot;

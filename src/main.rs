@@ -1,4 +1,4 @@
-//! `slrkpm`: run or check an SL-RKPM scenario.
+//! `slrkpm`: run or check an SL-RKPM scenario, or plot a finished run.
 
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -7,7 +7,9 @@ use anyhow::Context;
 use clap::{Parser, Subcommand};
 
 use slrkpm::geometry;
-use slrkpm::run::{run, RunError, RunOptions};
+use slrkpm::plot::plot;
+use slrkpm::record::{self, ColorBy, RecordOptions, DEFAULT_RERUN_URL};
+use slrkpm::run::{run_recorded, RunError};
 use slrkpm::scenario;
 use slrkpm::solver::{estimated_memory_bytes, Simulation};
 
@@ -21,7 +23,8 @@ struct Cli {
 
 #[derive(Subcommand, Debug)]
 enum Command {
-    /// Run a scenario to its end time; write summary.json and history.csv.
+    /// Run a scenario to its end time; write summary.json, history.csv and an MCAP
+    /// recording, and stream to Rerun if asked.
     Run {
         /// Scenario file (RON).
         file: PathBuf,
@@ -38,6 +41,36 @@ enum Command {
         /// No progress bar.
         #[arg(long)]
         quiet: bool,
+        /// MCAP recording of particle frames, metrics and energies [default: <out>/particles.mcap].
+        #[arg(long, value_name = "FILE", conflicts_with = "no_mcap")]
+        mcap: Option<PathBuf>,
+        /// Write no MCAP recording.
+        #[arg(long)]
+        no_mcap: bool,
+        /// Stream live to a running Rerun viewer (at the default address unless --rerun-url).
+        #[arg(long)]
+        rerun: bool,
+        /// Address of the Rerun viewer to stream to (implies --rerun).
+        #[arg(long, value_name = "URL")]
+        rerun_url: Option<String>,
+        /// Save a Rerun recording (.rrd) to this file.
+        #[arg(long, value_name = "FILE")]
+        rrd: Option<PathBuf>,
+        /// Field that colours the particles in Rerun.
+        #[arg(long, value_enum, default_value_t = ColorBy::Eps)]
+        color_by: ColorBy,
+        /// After the run, write the plots of `slrkpm plot` into the output directory.
+        #[arg(long)]
+        plot: bool,
+    },
+    /// Write PNG plots of a finished run: height, radius and energies against time, and
+    /// the final profile of each cylindrical body.
+    Plot {
+        /// The run's output directory (with history.csv).
+        dir: PathBuf,
+        /// The run's MCAP recording, for the final profile [default: <dir>/particles.mcap].
+        #[arg(long, value_name = "FILE")]
+        mcap: Option<PathBuf>,
     },
     /// Validate a scenario and print what a run would cost, without running it.
     Check {
@@ -68,6 +101,13 @@ fn real_main() -> anyhow::Result<()> {
             overrides,
             threads,
             quiet,
+            mcap,
+            no_mcap,
+            rerun,
+            rerun_url,
+            rrd,
+            color_by,
+            plot: plot_after,
         } => {
             if let Some(n) = threads {
                 rayon::ThreadPoolBuilder::new()
@@ -80,11 +120,17 @@ fn real_main() -> anyhow::Result<()> {
             check_discretisation(&file, &mut Simulation::new(&scenario))?;
             let out = out.unwrap_or_else(|| PathBuf::from("out").join(file_name(&scenario.name)));
             prepare_output_dir(&out)?;
-            let options = RunOptions {
+            let mcap = (!no_mcap).then(|| mcap.unwrap_or_else(|| out.join("particles.mcap")));
+            let options = RecordOptions {
                 out_dir: Some(out.clone()),
-                quiet,
+                mcap: mcap.clone(),
+                rerun_url: rerun_url.or_else(|| rerun.then(|| DEFAULT_RERUN_URL.to_string())),
+                rrd,
+                color_by,
             };
-            match run(&scenario, &options) {
+            let sim = Simulation::new(&scenario);
+            let mut recorders = record::open(&options, &scenario.name, &sim.bodies)?;
+            match run_recorded(sim, &scenario, quiet, &mut recorders) {
                 Ok(result) => {
                     let s = &result.summary;
                     println!(
@@ -104,13 +150,31 @@ fn real_main() -> anyhow::Result<()> {
                         100.0 * s.energy.wall_share
                     );
                     println!("  wrote {}", out.display());
+                    if plot_after {
+                        for png in plot(&out, mcap.as_deref())? {
+                            println!("  plotted {}", png.display());
+                        }
+                    }
                     Ok(())
                 }
-                Err(e @ RunError::Step { .. }) => {
+                Err(e @ (RunError::Step { .. } | RunError::Record { .. })) => {
                     Err(anyhow::anyhow!("{e} (summary so far in {})", out.display()))
                 }
-                Err(e) => Err(e.into()),
             }
+        }
+        Command::Plot { dir, mcap } => {
+            let mcap = mcap.unwrap_or_else(|| dir.join("particles.mcap"));
+            let mcap = mcap.exists().then_some(mcap);
+            if mcap.is_none() {
+                eprintln!(
+                    "warning: no MCAP recording in {}: no final profile plotted",
+                    dir.display()
+                );
+            }
+            for png in plot(&dir, mcap.as_deref())? {
+                println!("wrote {}", png.display());
+            }
+            Ok(())
         }
         Command::Check { file, overrides } => {
             let scenario = scenario::load(&file, &overrides)?;

@@ -44,6 +44,12 @@ impl Particles {
         self.position.is_empty()
     }
 
+    /// Velocity at the full step `t^n`, `v^n = (v^{n-1/2} + v^{n+1/2}) / 2` (m/s): the
+    /// velocity the kinetic energy and the recorded frames use.
+    pub fn full_step_velocity(&self, node: usize) -> DVec3 {
+        0.5 * (self.velocity[node] + self.previous_velocity[node])
+    }
+
     /// Append a body's nodes, all at rest in the stress-free state with velocity `velocity`.
     pub fn push_nodes(
         &mut self,

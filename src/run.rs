@@ -1,15 +1,16 @@
-//! Running a scenario to its end time: the time loop, progress, `history.csv` and
-//! `summary.json` (DESIGN.md §1).
+//! Running a scenario to its end time: the time loop, progress, and the recorded steps
+//! handed to the recorders ([`crate::record`]) (DESIGN.md §1).
 
 use std::collections::BTreeMap;
-use std::io::Write;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::time::Instant;
 
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use serde::Serialize;
 
 use crate::metrics::{cylinder_metrics, CylinderMetrics};
+use crate::record::summary::SummaryRecorder;
+use crate::record::{Frame, RecordError, Recorder, Recorders};
 use crate::scenario::Scenario;
 use crate::solver::{Energies, Simulation, StepError};
 
@@ -128,13 +129,14 @@ pub enum RunError {
         /// Summary up to the failure.
         summary: Box<Summary>,
     },
-    /// An output could not be written.
-    #[error("cannot write {path}: {source}")]
-    Output {
-        /// The file.
-        path: PathBuf,
-        /// Why.
-        source: std::io::Error,
+    /// A recorder could not write its output; the run stopped there (the summary, if one
+    /// was asked for, is written with status `failed` unless it is what failed).
+    #[error("{error}")]
+    Record {
+        /// What failed.
+        error: RecordError,
+        /// Summary up to the failure.
+        summary: Box<Summary>,
     },
 }
 
@@ -153,25 +155,47 @@ pub fn run(scenario: &Scenario, options: &RunOptions) -> Result<RunResult, RunEr
 }
 
 /// Run an already set-up simulation of `scenario` (e.g. one given a prescribed initial
-/// velocity field) to the scenario's end time.
+/// velocity field) to the scenario's end time, writing `summary.json` and `history.csv` to
+/// `options.out_dir` if given.
 pub fn run_simulation(
-    mut sim: Simulation,
+    sim: Simulation,
     scenario: &Scenario,
     options: &RunOptions,
 ) -> Result<RunResult, RunError> {
-    let mut history = vec![history_row(&sim)];
-    let progress = progress_bar(options.quiet);
+    let mut recorders = Recorders::new();
+    if let Some(dir) = &options.out_dir {
+        recorders.push(Box::new(SummaryRecorder::new(dir)));
+    }
+    run_recorded(sim, scenario, options.quiet, &mut recorders)
+}
+
+/// Run `sim` to the scenario's end time, handing the state at t = 0, at every output
+/// interval and at the last step to `recorder`, and the summary to its `finish`. A
+/// recorder that fails stops the run.
+pub fn run_recorded(
+    mut sim: Simulation,
+    scenario: &Scenario,
+    quiet: bool,
+    recorder: &mut dyn Recorder,
+) -> Result<RunResult, RunError> {
+    let mut history = Vec::new();
+    let progress = progress_bar(quiet);
     let start = Instant::now();
     let mut next_output = scenario.output_interval;
-    let mut failure = None;
+    let mut failure = record(&sim, recorder, &mut history)
+        .err()
+        .map(Failure::Record);
     // The solver shortens the last step to land on the end time; stop within a sliver of it.
-    while !sim.finished() {
+    while failure.is_none() && !sim.finished() {
         if let Err(e) = sim.step() {
-            failure = Some(e);
+            failure = Some(Failure::Step(e));
             break;
         }
         if sim.time >= next_output || sim.finished() {
-            history.push(history_row(&sim));
+            if let Err(e) = record(&sim, recorder, &mut history) {
+                failure = Some(Failure::Record(e));
+                break;
+            }
             next_output =
                 ((sim.time / scenario.output_interval).floor() + 1.0) * scenario.output_interval;
             let elapsed = start.elapsed().as_secs_f64();
@@ -188,18 +212,46 @@ pub fn run_simulation(
         scenario,
         &sim,
         start.elapsed().as_secs_f64(),
-        failure.as_ref(),
+        failure.as_ref().map(|f| match f {
+            Failure::Step(e) => e.to_string(),
+            Failure::Record(e) => e.to_string(),
+        }),
     );
-    if let Some(dir) = &options.out_dir {
-        write_outputs(dir, &summary, &history)?;
-    }
-    match failure {
-        Some(error) => Err(RunError::Step {
+    let finished = recorder.finish(&summary);
+    match (failure, finished) {
+        (Some(Failure::Step(error)), _) => Err(RunError::Step {
             error,
             summary: Box::new(summary),
         }),
-        None => Ok(RunResult { summary, history }),
+        (Some(Failure::Record(error)), _) | (None, Err(error)) => Err(RunError::Record {
+            error,
+            summary: Box::new(summary),
+        }),
+        (None, Ok(())) => Ok(RunResult { summary, history }),
     }
+}
+
+/// What stopped a run early.
+enum Failure {
+    Step(StepError),
+    Record(RecordError),
+}
+
+/// Record the current state of `sim`: its history row, and the frame to `recorder`.
+fn record(
+    sim: &Simulation,
+    recorder: &mut dyn Recorder,
+    history: &mut Vec<HistoryRow>,
+) -> Result<(), RecordError> {
+    let frame = Frame::new(
+        sim.step,
+        sim.time,
+        &sim.particles,
+        &sim.bodies,
+        sim.energies(),
+    );
+    history.push(frame.history);
+    recorder.record(&frame)
 }
 
 fn progress_bar(quiet: bool) -> ProgressBar {
@@ -217,24 +269,11 @@ fn progress_bar(quiet: bool) -> ProgressBar {
     bar
 }
 
-fn history_row(sim: &Simulation) -> HistoryRow {
-    let first = sim
-        .bodies
-        .iter()
-        .find_map(|b| cylinder_metrics(&sim.particles, b));
-    HistoryRow {
-        time: sim.time,
-        height: first.map_or(f64::NAN, |m| m.height),
-        radius: first.map_or(f64::NAN, |m| m.radius),
-        energies: sim.energies(),
-    }
-}
-
 fn summarise(
     scenario: &Scenario,
     sim: &Simulation,
     wall_seconds: f64,
-    failure: Option<&StepError>,
+    error: Option<String>,
 ) -> Summary {
     let threads = rayon::current_num_threads();
     let node_steps = sim.nodes() as f64 * sim.step as f64;
@@ -243,13 +282,13 @@ fn summarise(
     Summary {
         scenario: scenario.name.clone(),
         integration: format!("{:?}", scenario.discretisation.integration),
-        status: if failure.is_some() {
+        status: if error.is_some() {
             "failed"
         } else {
             "completed"
         }
         .into(),
-        error: failure.map(|e| e.to_string()),
+        error,
         nodes: sim.nodes(),
         body_nodes: sim
             .bodies
@@ -282,52 +321,4 @@ fn summarise(
             wall_share: last.wall / sim.initial_kinetic,
         },
     }
-}
-
-/// Write `summary.json` and `history.csv` into `dir` (created if missing). Each file is
-/// written to a temporary name and renamed, so a failed write never leaves a half file.
-pub fn write_outputs(
-    dir: &Path,
-    summary: &Summary,
-    history: &[HistoryRow],
-) -> Result<(), RunError> {
-    let err = |path: &Path| {
-        let path = path.to_path_buf();
-        move |source| RunError::Output { path, source }
-    };
-    std::fs::create_dir_all(dir).map_err(err(dir))?;
-    let mut csv = String::from(
-        "time_s,height_m,radius_m,kinetic_J,elastic_J,plastic_J,internal_J,wall_J,total_J\n",
-    );
-    for r in history {
-        let e = &r.energies;
-        csv.push_str(&format!(
-            "{:.9e},{:.9e},{:.9e},{:.9e},{:.9e},{:.9e},{:.9e},{:.9e},{:.9e}\n",
-            r.time,
-            r.height,
-            r.radius,
-            e.kinetic,
-            e.elastic,
-            e.plastic,
-            e.elastic + e.plastic,
-            e.wall,
-            e.total
-        ));
-    }
-    let json = serde_json::to_string_pretty(summary).expect("the summary serialises");
-    for (name, text) in [("history.csv", csv), ("summary.json", json)] {
-        let path = dir.join(name);
-        let tmp = dir.join(format!(".{name}.partial"));
-        let write = || -> std::io::Result<()> {
-            let mut f = std::fs::File::create(&tmp)?;
-            f.write_all(text.as_bytes())?;
-            f.sync_all()?;
-            std::fs::rename(&tmp, &path)
-        };
-        if let Err(source) = write() {
-            let _ = std::fs::remove_file(&tmp);
-            return Err(RunError::Output { path, source });
-        }
-    }
-    Ok(())
 }

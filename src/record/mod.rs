@@ -1,0 +1,289 @@
+//! Recording a run (DESIGN.md §2, stage 10): the one interface the time loop calls at every
+//! output interval, and the recorders behind it — `summary.json` / `history.csv`
+//! ([`summary`]), an MCAP file of particle frames, metrics and energies ([`mcap`]), and a
+//! Rerun stream or `.rrd` file ([`rerun`], with the `rerun` cargo feature).
+//!
+//! The loop builds one [`Frame`] per recorded step and hands it to a [`Recorders`] fan-out;
+//! it does not know which recorders are active.
+
+pub mod cdr;
+pub mod mcap;
+#[cfg(feature = "rerun")]
+pub mod rerun;
+pub mod summary;
+
+use std::path::{Path, PathBuf};
+
+use crate::material::{pressure, von_mises};
+use crate::metrics::{cylinder_metrics, CylinderMetrics};
+use crate::particles::{Body, Particles};
+use crate::run::{HistoryRow, Summary};
+use crate::solver::Energies;
+
+/// A recorder could not write its output: the file (or address) and why.
+#[derive(Debug, thiserror::Error)]
+#[error("cannot write {target}: {reason}")]
+pub struct RecordError {
+    /// The file or viewer address.
+    pub target: String,
+    /// Why, in words.
+    pub reason: String,
+}
+
+impl RecordError {
+    /// An error writing `path`.
+    pub fn file(path: &Path, reason: impl std::fmt::Display) -> Self {
+        Self {
+            target: path.display().to_string(),
+            reason: reason.to_string(),
+        }
+    }
+}
+
+/// Per-node quantities derived from the state of one recorded step, computed once and
+/// shared by every recorder.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct NodeFields {
+    /// Full-step velocity `v^n` (m/s), see [`Particles::full_step_velocity`].
+    pub velocity: Vec<glam::DVec3>,
+    /// `|v^n|` (m/s).
+    pub speed: Vec<f64>,
+    /// Von Mises equivalent stress (Pa), [`von_mises`].
+    pub von_mises: Vec<f64>,
+    /// Pressure, positive in compression (Pa), [`pressure`].
+    pub pressure: Vec<f64>,
+}
+
+impl NodeFields {
+    /// The fields of every node of `particles`.
+    pub fn new(particles: &Particles) -> Self {
+        let velocity: Vec<_> = (0..particles.len())
+            .map(|i| particles.full_step_velocity(i))
+            .collect();
+        Self {
+            speed: velocity.iter().map(|v| v.length()).collect(),
+            velocity,
+            von_mises: particles.stress.iter().map(von_mises).collect(),
+            pressure: particles.stress.iter().map(pressure).collect(),
+        }
+    }
+}
+
+/// The state of one recorded step `t^n`, as every recorder sees it.
+#[derive(Clone, Debug)]
+pub struct Frame<'a> {
+    /// Steps taken.
+    pub step: u64,
+    /// Simulated time `t^n` (s).
+    pub time: f64,
+    /// Node state.
+    pub particles: &'a Particles,
+    /// Bodies as ranges of nodes.
+    pub bodies: &'a [Body],
+    /// Derived per-node fields.
+    pub fields: NodeFields,
+    /// Cylinder (Taylor-bar) metrics of each cylindrical body, by body index.
+    pub metrics: Vec<(usize, CylinderMetrics)>,
+    /// The `history.csv` row of this step (time, first cylinder's height and radius,
+    /// energies).
+    pub history: HistoryRow,
+}
+
+impl<'a> Frame<'a> {
+    /// The frame of state `particles` / `bodies` at `step`, time `time`, with its
+    /// `energies`.
+    pub fn new(
+        step: u64,
+        time: f64,
+        particles: &'a Particles,
+        bodies: &'a [Body],
+        energies: Energies,
+    ) -> Self {
+        let metrics: Vec<_> = bodies
+            .iter()
+            .enumerate()
+            .filter_map(|(b, body)| cylinder_metrics(particles, body).map(|m| (b, m)))
+            .collect();
+        let first = metrics.first().map(|(_, m)| *m);
+        Self {
+            step,
+            time,
+            particles,
+            bodies,
+            fields: NodeFields::new(particles),
+            history: HistoryRow {
+                time,
+                height: first.map_or(f64::NAN, |m| m.height),
+                radius: first.map_or(f64::NAN, |m| m.radius),
+                energies,
+            },
+            metrics,
+        }
+    }
+}
+
+/// Something that keeps a record of a run.
+pub trait Recorder {
+    /// Record the state of one step: called at t = 0, at every output interval and at the
+    /// last step reached.
+    fn record(&mut self, frame: &Frame<'_>) -> Result<(), RecordError>;
+
+    /// Close the record at the end of the run, completed or failed: write what is pending
+    /// and make the files complete.
+    fn finish(&mut self, summary: &Summary) -> Result<(), RecordError>;
+}
+
+/// The fan-out: every active recorder, called in order. The first error is kept; the other
+/// recorders still get `finish`, so that what they wrote is complete.
+#[derive(Default)]
+pub struct Recorders {
+    recorders: Vec<Box<dyn Recorder>>,
+}
+
+impl Recorders {
+    /// No recorder.
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// Add a recorder.
+    pub fn push(&mut self, recorder: Box<dyn Recorder>) {
+        self.recorders.push(recorder);
+    }
+
+    /// Number of active recorders.
+    pub fn len(&self) -> usize {
+        self.recorders.len()
+    }
+
+    /// Whether there is no recorder.
+    pub fn is_empty(&self) -> bool {
+        self.recorders.is_empty()
+    }
+}
+
+impl Recorder for Recorders {
+    fn record(&mut self, frame: &Frame<'_>) -> Result<(), RecordError> {
+        self.recorders.iter_mut().try_for_each(|r| r.record(frame))
+    }
+
+    fn finish(&mut self, summary: &Summary) -> Result<(), RecordError> {
+        let mut first = Ok(());
+        for r in &mut self.recorders {
+            if let Err(e) = r.finish(summary) {
+                if first.is_ok() {
+                    first = Err(e);
+                }
+            }
+        }
+        first
+    }
+}
+
+/// The field that colours particles in a viewer.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, clap::ValueEnum)]
+pub enum ColorBy {
+    /// Equivalent plastic strain.
+    #[default]
+    Eps,
+    /// Von Mises stress.
+    Vm,
+    /// Speed `|v^n|`.
+    Speed,
+    /// Body index.
+    Body,
+}
+
+/// What to record, as the command line asks for it.
+#[derive(Clone, Debug, Default)]
+pub struct RecordOptions {
+    /// Directory of `summary.json` and `history.csv` (none: not written).
+    pub out_dir: Option<PathBuf>,
+    /// MCAP file of particle frames, metrics and energies (none: not written).
+    pub mcap: Option<PathBuf>,
+    /// Stream live to a Rerun viewer at this gRPC proxy URL.
+    pub rerun_url: Option<String>,
+    /// Save a Rerun recording to this `.rrd` file.
+    pub rrd: Option<PathBuf>,
+    /// Field that colours the Rerun points.
+    pub color_by: ColorBy,
+}
+
+/// The default Rerun viewer address (`rerun` listens there unless told otherwise).
+pub const DEFAULT_RERUN_URL: &str = "rerun+http://127.0.0.1:9876/proxy";
+
+/// Open every recorder `options` asks for, for the run of `scenario_name` with `bodies`.
+/// Files are created here, so that an unwritable path fails before the run starts. A
+/// Rerun viewer that cannot be reached is reported once on stderr and left out.
+pub fn open(
+    options: &RecordOptions,
+    scenario_name: &str,
+    bodies: &[Body],
+) -> Result<Recorders, RecordError> {
+    let mut recorders = Recorders::new();
+    if let Some(dir) = &options.out_dir {
+        recorders.push(Box::new(summary::SummaryRecorder::new(dir)));
+    }
+    if let Some(path) = &options.mcap {
+        recorders.push(Box::new(mcap::McapRecorder::create(
+            path,
+            scenario_name,
+            bodies,
+        )?));
+    }
+    if options.rerun_url.is_some() || options.rrd.is_some() {
+        open_rerun(options, scenario_name, bodies, &mut recorders)?;
+    }
+    Ok(recorders)
+}
+
+#[cfg(feature = "rerun")]
+fn open_rerun(
+    options: &RecordOptions,
+    scenario_name: &str,
+    bodies: &[Body],
+    recorders: &mut Recorders,
+) -> Result<(), RecordError> {
+    let url = match &options.rerun_url {
+        Some(url) => match rerun::probe_viewer(url) {
+            Ok(()) => Some(url.as_str()),
+            Err(reason) => {
+                eprintln!(
+                    "warning: no Rerun viewer at {url} ({reason}); carrying on without live \
+                     streaming"
+                );
+                None
+            }
+        },
+        None => None,
+    };
+    if url.is_some() || options.rrd.is_some() {
+        recorders.push(Box::new(rerun::RerunRecorder::open(
+            scenario_name,
+            bodies,
+            url,
+            options.rrd.as_deref(),
+            options.color_by,
+        )?));
+    }
+    Ok(())
+}
+
+#[cfg(not(feature = "rerun"))]
+fn open_rerun(
+    options: &RecordOptions,
+    _scenario_name: &str,
+    _bodies: &[Body],
+    _recorders: &mut Recorders,
+) -> Result<(), RecordError> {
+    let target = options
+        .rrd
+        .as_ref()
+        .map(|p| p.display().to_string())
+        .or_else(|| options.rerun_url.clone())
+        .unwrap_or_default();
+    Err(RecordError {
+        target,
+        reason: "this slrkpm was built without the `rerun` feature".into(),
+    })
+}

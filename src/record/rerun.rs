@@ -1,0 +1,234 @@
+//! The Rerun recording: a live stream to a viewer over gRPC and/or an `.rrd` file.
+//!
+//! Each body is the entity `bodies/<name>`, a `Points3D` with radii of half the body's
+//! spacing and colours from the chosen field ([`ColorBy`]); each cylindrical body's metrics
+//! are scalar series under `metrics/<name>/…` (cm) and the energies under `energies/…` (J).
+//! Everything is logged on the `sim_time` timeline (simulated seconds) and the `step`
+//! sequence.
+
+use std::net::{TcpStream, ToSocketAddrs};
+use std::path::Path;
+use std::time::Duration;
+
+use rerun::external::re_uri;
+use rerun::sink::{FileSink, GrpcSink, LogSink};
+use rerun::{Color, Points3D, RecordingStream, RecordingStreamBuilder, Scalars};
+
+use super::{ColorBy, Frame, RecordError, Recorder};
+use crate::particles::Body;
+use crate::run::Summary;
+
+/// How long the end of the run waits for the viewer or file to take the last messages.
+const FLUSH_TIMEOUT: Duration = Duration::from_secs(30);
+
+/// Check that something listens at the gRPC proxy `url` (a TCP connection within a second).
+pub fn probe_viewer(url: &str) -> Result<(), String> {
+    let uri: re_uri::ProxyUri = url
+        .parse()
+        .map_err(|e| format!("not a Rerun proxy URL: {e}"))?;
+    let origin = &uri.origin;
+    let addrs: Vec<_> = (origin.host.to_string().as_str(), origin.port)
+        .to_socket_addrs()
+        .map_err(|e| e.to_string())?
+        .collect();
+    let mut last = String::from("no address");
+    for addr in addrs {
+        match TcpStream::connect_timeout(&addr, Duration::from_secs(1)) {
+            Ok(_) => return Ok(()),
+            Err(e) => last = e.to_string(),
+        }
+    }
+    Err(last)
+}
+
+/// Logs frames to Rerun.
+pub struct RerunRecorder {
+    stream: RecordingStream,
+    target: String,
+    bodies: Vec<(String, f32)>,
+    color_by: ColorBy,
+    /// Largest value of the colour field seen so far: the top of the colour scale, so that
+    /// a colour means the same value from frame to frame.
+    scale_max: f64,
+}
+
+impl RerunRecorder {
+    /// Open a recording of the run of `scenario` streaming to `url` and/or saving to `rrd`.
+    pub fn open(
+        scenario: &str,
+        bodies: &[Body],
+        url: Option<&str>,
+        rrd: Option<&Path>,
+        color_by: ColorBy,
+    ) -> Result<Self, RecordError> {
+        let mut sinks: Vec<Box<dyn LogSink>> = Vec::new();
+        let mut targets = Vec::new();
+        if let Some(url) = url {
+            let uri: re_uri::ProxyUri = url.parse().map_err(|e| RecordError {
+                target: url.to_string(),
+                reason: format!("not a Rerun proxy URL: {e}"),
+            })?;
+            sinks.push(Box::new(GrpcSink::new(uri)));
+            targets.push(url.to_string());
+        }
+        if let Some(path) = rrd {
+            let sink = FileSink::new(path).map_err(|e| RecordError::file(path, e))?;
+            sinks.push(Box::new(sink));
+            targets.push(path.display().to_string());
+        }
+        let target = targets.join(" and ");
+        let stream = RecordingStreamBuilder::new(format!("slrkpm/{scenario}"))
+            .set_sinks(sinks)
+            .map_err(|e| RecordError {
+                target: target.clone(),
+                reason: e.to_string(),
+            })?;
+        Ok(Self {
+            stream,
+            target,
+            bodies: bodies
+                .iter()
+                .map(|b| (b.name.clone(), 0.5 * b.spacing as f32))
+                .collect(),
+            color_by,
+            scale_max: 0.0,
+        })
+    }
+
+    fn fail(&self, e: impl std::fmt::Display) -> RecordError {
+        RecordError {
+            target: self.target.clone(),
+            reason: e.to_string(),
+        }
+    }
+
+    /// The colour of every node of `frame`.
+    fn colors(&mut self, frame: &Frame<'_>) -> Vec<Color> {
+        let p = frame.particles;
+        let field: &[f64] = match self.color_by {
+            ColorBy::Eps => &p.eps_p,
+            ColorBy::Vm => &frame.fields.von_mises,
+            ColorBy::Speed => &frame.fields.speed,
+            ColorBy::Body => {
+                return p.body.iter().map(|&b| body_color(b)).collect();
+            }
+        };
+        self.scale_max = field.iter().copied().fold(self.scale_max, f64::max);
+        let scale = if self.scale_max > 0.0 {
+            1.0 / self.scale_max
+        } else {
+            0.0
+        };
+        field.iter().map(|&v| turbo(v * scale)).collect()
+    }
+}
+
+/// A distinct colour per body index.
+fn body_color(b: u32) -> Color {
+    const PALETTE: [[u8; 3]; 6] = [
+        [31, 119, 180],
+        [255, 127, 14],
+        [44, 160, 44],
+        [214, 39, 40],
+        [148, 103, 189],
+        [140, 86, 75],
+    ];
+    let [r, g, b] = PALETTE[b as usize % PALETTE.len()];
+    Color::from_rgb(r, g, b)
+}
+
+/// Google's Turbo colour map at `t` in [0, 1] (clamped), by its polynomial approximation
+/// (Mikhailov 2019).
+fn turbo(t: f64) -> Color {
+    let t = if t.is_finite() {
+        t.clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    let poly = |c: [f64; 6]| {
+        let v = c[0] + t * (c[1] + t * (c[2] + t * (c[3] + t * (c[4] + t * c[5]))));
+        (255.0 * v.clamp(0.0, 1.0)).round() as u8
+    };
+    Color::from_rgb(
+        poly([
+            0.13572138,
+            4.61539260,
+            -42.66032258,
+            132.13108234,
+            -152.94239396,
+            59.28637943,
+        ]),
+        poly([
+            0.09140261,
+            2.19418839,
+            4.84296658,
+            -14.18503333,
+            4.27729857,
+            2.82956604,
+        ]),
+        poly([
+            0.10667330,
+            12.64194608,
+            -60.58204836,
+            110.36276771,
+            -89.90310912,
+            27.34824973,
+        ]),
+    )
+}
+
+impl Recorder for RerunRecorder {
+    fn record(&mut self, frame: &Frame<'_>) -> Result<(), RecordError> {
+        let s = &self.stream;
+        s.set_duration_secs("sim_time", frame.time);
+        s.set_time_sequence("step", frame.step as i64);
+        let colors = self.colors(frame);
+        let s = &self.stream;
+        for (b, body) in frame.bodies.iter().enumerate() {
+            let nodes = body.nodes.clone();
+            let positions = frame.particles.position[nodes.clone()]
+                .iter()
+                .map(|x| [x.x as f32, x.y as f32, x.z as f32]);
+            let points = Points3D::new(positions)
+                .with_radii(std::iter::repeat_n(self.bodies[b].1, nodes.len()))
+                .with_colors(colors[nodes].iter().copied());
+            s.log(format!("bodies/{}", self.bodies[b].0), &points)
+                .map_err(|e| self.fail(e))?;
+        }
+        for (b, m) in &frame.metrics {
+            let name = &self.bodies[*b].0;
+            for (quantity, value) in [
+                ("height_cm", m.height),
+                ("radius_cm", m.radius),
+                ("radius_max_cm", m.radius_max),
+            ] {
+                s.log(
+                    format!("metrics/{name}/{quantity}"),
+                    &Scalars::single(100.0 * value),
+                )
+                .map_err(|e| self.fail(e))?;
+            }
+        }
+        let e = &frame.history.energies;
+        for (quantity, value) in [
+            ("kinetic", e.kinetic),
+            ("elastic", e.elastic),
+            ("plastic", e.plastic),
+            ("internal", e.elastic + e.plastic),
+            ("wall", e.wall),
+            ("total", e.total),
+        ] {
+            s.log(format!("energies/{quantity}"), &Scalars::single(value))
+                .map_err(|e| self.fail(e))?;
+        }
+        Ok(())
+    }
+
+    fn finish(&mut self, _summary: &Summary) -> Result<(), RecordError> {
+        self.stream
+            .flush_with_timeout(FLUSH_TIMEOUT)
+            .map_err(|e| self.fail(format!("the recording could not be completed ({e})")))?;
+        self.stream.disconnect();
+        Ok(())
+    }
+}
