@@ -137,7 +137,7 @@ struct Writer(Vec<u8>);
 
 impl Writer {
     fn align(&mut self, size: usize) {
-        while (self.0.len() - 4) % size != 0 {
+        while !(self.0.len() - 4).is_multiple_of(size) {
             self.0.push(0);
         }
     }
@@ -196,7 +196,7 @@ impl<'a> Reader<'a> {
         Ok(out)
     }
     fn align(&mut self, size: usize) {
-        while (self.at - 4) % size != 0 {
+        while !(self.at - 4).is_multiple_of(size) {
             self.at += 1;
         }
     }

@@ -163,7 +163,7 @@ pub struct McapRecorder {
 impl McapRecorder {
     /// Create the file at `path` and declare its schemas and channels for `bodies`.
     pub fn create(path: &Path, scenario: &str, bodies: &[Body]) -> Result<Self, RecordError> {
-        let fail = |e: mcap::McapError| RecordError::file(path, e);
+        let fail = |e: mcap::McapError| RecordError::caused(path, &e);
         let file = File::create(path).map_err(|e| RecordError::file(path, e))?;
         let mut w = WriteOptions::new()
             .compression(Some(Compression::Zstd))
@@ -270,7 +270,7 @@ impl McapRecorder {
             .as_mut()
             .ok_or_else(|| RecordError::file(&self.path, "the recording is already closed"))?;
         w.write_to_known_channel(&header, data)
-            .map_err(|e| RecordError::file(&self.path, e))
+            .map_err(|e| RecordError::caused(&self.path, &e))
     }
 
     /// The `foxglove.PointCloud` JSON of body `body` of `frame`.
@@ -347,7 +347,7 @@ impl Recorder for McapRecorder {
         let Some(mut w) = self.writer.take() else {
             return Ok(());
         };
-        let fail = |e: mcap::McapError| RecordError::file(&self.path, e);
+        let fail = |e: mcap::McapError| RecordError::caused(&self.path, &e);
         let text = serde_json::to_string(summary).expect("the summary serialises");
         w.write_metadata(&Metadata {
             name: "summary".into(),
@@ -360,7 +360,7 @@ impl Recorder for McapRecorder {
             .into_inner()
             .map_err(|e| RecordError::file(&self.path, e.into_error()))?;
         file.sync_all()
-            .map_err(|e| RecordError::file(&self.path, e))
+            .map_err(|e| RecordError::caused(&self.path, &e))
     }
 }
 

@@ -38,6 +38,21 @@ impl RecordError {
             reason: reason.to_string(),
         }
     }
+
+    /// An error writing `path`, with the chain of causes of `error` (e.g. the I/O error
+    /// under an encoder's error), deepest last.
+    pub fn caused(path: &Path, error: &dyn std::error::Error) -> Self {
+        let mut reason = error.to_string();
+        let mut cause = error.source();
+        while let Some(c) = cause {
+            let text = c.to_string();
+            if !reason.contains(&text) {
+                reason = format!("{reason}: {text}");
+            }
+            cause = c.source();
+        }
+        Self::file(path, reason)
+    }
 }
 
 /// Per-node quantities derived from the state of one recorded step, computed once and

@@ -77,7 +77,8 @@ impl RerunRecorder {
             targets.push(path.display().to_string());
         }
         let target = targets.join(" and ");
-        let stream = RecordingStreamBuilder::new(format!("slrkpm/{scenario}"))
+        let stream = RecordingStreamBuilder::new("slrkpm")
+            .recording_name(scenario)
             .set_sinks(sinks)
             .map_err(|e| RecordError {
                 target: target.clone(),
