@@ -1,0 +1,80 @@
+#!/usr/bin/env bash
+# Check slrkpm's recordings with real clients, as a user would read them:
+#   - the MCAP file with the PyPI `mcap` reader (+ `mcap-ros2-support`) and `rerun mcap check`;
+#   - the README's Python example, run as written;
+#   - an `.rrd` file with `rerun rrd verify`;
+#   - a live stream received by `rerun --bind 127.0.0.1 --port PORT --save F`: its content
+#     verified and compared equal to the `.rrd` file the same run saved.
+# The Python clients are installed into a venv outside the clone (SLRKPM_CI_VENV, default
+# ~/.cache/slrkpm-ci-venv). Usage: scripts/check_recordings.sh [path/to/slrkpm]
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+bin=${1:-${CARGO_TARGET_DIR:-target}/release/slrkpm}
+[[ -x $bin ]] || { echo "no slrkpm binary at $bin: run cargo build --release first" >&2; exit 1; }
+venv=${SLRKPM_CI_VENV:-$HOME/.cache/slrkpm-ci-venv}
+if [[ ! -x $venv/bin/python ]]; then
+    python3 -m venv "$venv"
+fi
+"$venv/bin/pip" install -q --disable-pip-version-check \
+    "mcap==1.6.0" "mcap-ros2-support==0.6.0" numpy "rerun-sdk==0.36.3"
+py=$venv/bin/python
+rerun=$venv/bin/rerun
+"$rerun" analytics disable >/dev/null 2>&1 || true
+
+work=$(mktemp -d "${TMPDIR:-/tmp}/slrkpm-recordings.XXXXXX")
+receiver=
+cleanup() {
+    if [[ -n $receiver ]] && kill -0 "$receiver" 2>/dev/null; then
+        kill "$receiver" 2>/dev/null || true
+        wait "$receiver" 2>/dev/null || true
+    fi
+    rm -rf "$work"
+}
+trap cleanup EXIT
+
+short=(scenarios/taylor_bar_coarse.ron --set end_time=3e-6 --quiet)
+
+echo "== MCAP and .rrd of a short run"
+"$bin" run "${short[@]}" --out "$work/run" --rrd "$work/run/run.rrd" >/dev/null
+"$py" scripts/check_mcap.py "$work/run/particles.mcap"
+"$rerun" mcap check --full "$work/run/particles.mcap"
+"$rerun" rrd verify "$work/run/run.rrd"
+
+echo "== the README's Python example"
+awk '/^```python$/ { on = 1; next } /^```$/ { on = 0 } on' README.md >"$work/readme_example.py"
+[[ -s $work/readme_example.py ]] || { echo "no python example in README.md" >&2; exit 1; }
+"$py" "$work/readme_example.py" "$work/run/particles.mcap"
+
+echo "== a live stream to a receiver on 127.0.0.1"
+port=$("$py" -c 'import socket; s = socket.socket(); s.bind(("127.0.0.1", 0)); print(s.getsockname()[1])')
+# Job control, so that the receiver can be stopped with SIGINT (otherwise ignored in the
+# background of a script).
+set -m
+"$rerun" --bind 127.0.0.1 --port "$port" --save "$work/live.rrd" >"$work/receiver.log" 2>&1 &
+receiver=$!
+set +m
+for _ in $(seq 120); do
+    (echo >"/dev/tcp/127.0.0.1/$port") 2>/dev/null && break
+    kill -0 "$receiver" 2>/dev/null || { cat "$work/receiver.log" >&2; exit 1; }
+    sleep 0.5
+done
+"$bin" run "${short[@]}" --out "$work/live" --no-mcap \
+    --rerun-url "rerun+http://127.0.0.1:$port/proxy" --rrd "$work/live/same_run.rrd" \
+    >/dev/null 2>"$work/live.err"
+if grep -q "no Rerun viewer" "$work/live.err"; then
+    cat "$work/live.err" >&2
+    exit 1
+fi
+kill -INT "$receiver"
+for _ in $(seq 60); do
+    kill -0 "$receiver" 2>/dev/null || break
+    sleep 0.5
+done
+wait "$receiver" 2>/dev/null || true
+receiver=
+# The receiver is stopped by a signal, so its file has no RRD footer: verify the content
+# without it, and compare it with what the same run saved to disk.
+"$rerun" rrd verify --check-footers=false "$work/live.rrd"
+"$rerun" rrd compare "$work/live.rrd" "$work/live/same_run.rrd"
+echo "recordings: all checks passed"
