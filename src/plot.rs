@@ -236,9 +236,17 @@ pub fn plot(dir: &Path, mcap: Option<&Path>) -> Result<Vec<PathBuf>, PlotError> 
     )?;
     written.push(path);
     if let Some(mcap) = mcap {
-        let frames = read_last_frames(mcap).map_err(|e| plot_error(mcap, e.reason))?;
+        let last = read_last_frames(mcap).map_err(|e| plot_error(mcap, e.reason))?;
+        let frames: Vec<_> = last
+            .frames
+            .iter()
+            .filter(|f| last.cylinders.contains(&f.body_name))
+            .collect();
         if frames.is_empty() {
-            return Err(plot_error(mcap, "no particle frame recorded"));
+            return Err(plot_error(
+                mcap,
+                "no particle frame of a cylindrical body recorded",
+            ));
         }
         let palette = [BLUE, RED, GREEN, MAGENTA, CYAN, BLACK];
         let mut series = Vec::new();

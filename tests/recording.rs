@@ -299,9 +299,10 @@ fn mcap_holds_every_recorded_step_as_in_memory() {
     // The bar moves between frames: the test would notice a recorder that wrote the first
     // state again.
     assert_ne!(snapshots[0].position, snapshots[n as usize - 1].position);
-    let frames = slrkpm::record::mcap::read_last_frames(&path).unwrap();
-    assert_eq!(frames.len(), 1);
-    assert_eq!(frames[0].position, snapshots.last().unwrap().position);
+    let last = slrkpm::record::mcap::read_last_frames(&path).unwrap();
+    assert_eq!(last.frames.len(), 1);
+    assert_eq!(last.cylinders, ["bar"]);
+    assert_eq!(last.frames[0].position, snapshots.last().unwrap().position);
 }
 
 /// A recorder that fails mid-run stops it with its error, the other recorders still close
@@ -390,7 +391,7 @@ fn full_disk_under_the_recording_is_one_clear_error() {
     ]);
     assert_eq!(code, 1, "{err}");
     assert!(
-        err.contains("cannot write /dev/full: No space left on device"),
+        err.contains("cannot write /dev/full: ") && err.contains("No space left on device"),
         "{err}"
     );
     assert!(!err.contains("panicked"), "{err}");

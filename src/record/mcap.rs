@@ -374,17 +374,34 @@ pub struct ReadError {
     pub reason: String,
 }
 
-/// The last recorded full-precision frame of every body in the MCAP file at `path`, by
-/// body index (what `slrkpm plot` draws the final profile from).
-pub fn read_last_frames(path: &Path) -> Result<Vec<ParticleFrame>, ReadError> {
+/// The last recorded full-precision frame of every body in an MCAP recording.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct LastFrames {
+    /// One frame per body, by body index.
+    pub frames: Vec<ParticleFrame>,
+    /// Names of the bodies that have a metrics channel (the cylindrical ones).
+    pub cylinders: Vec<String>,
+}
+
+/// The last recorded full-precision frame of every body in the MCAP file at `path` (what
+/// `slrkpm plot` draws the final profile from).
+pub fn read_last_frames(path: &Path) -> Result<LastFrames, ReadError> {
     let fail = |e: &dyn std::fmt::Display| ReadError {
         path: path.to_path_buf(),
         reason: e.to_string(),
     };
     let bytes = std::fs::read(path).map_err(|e| fail(&e))?;
     let mut last: BTreeMap<u32, ParticleFrame> = BTreeMap::new();
+    let mut cylinders = std::collections::BTreeSet::new();
     for message in mcap::MessageStream::new(&bytes).map_err(|e| fail(&e))? {
         let message = message.map_err(|e| fail(&e))?;
+        let topic = &message.channel.topic;
+        if let Some(name) = topic
+            .strip_prefix("/bodies/")
+            .and_then(|t| t.strip_suffix("/metrics"))
+        {
+            cylinders.insert(name.to_string());
+        }
         let is_state = message
             .channel
             .schema
@@ -397,5 +414,8 @@ pub fn read_last_frames(path: &Path) -> Result<Vec<ParticleFrame>, ReadError> {
             }
         }
     }
-    Ok(last.into_values().collect())
+    Ok(LastFrames {
+        frames: last.into_values().collect(),
+        cylinders: cylinders.into_iter().collect(),
+    })
 }

@@ -45,6 +45,9 @@ pub fn probe_viewer(url: &str) -> Result<(), String> {
 pub struct RerunRecorder {
     stream: RecordingStream,
     target: String,
+    /// Whether an `.rrd` file is written: then an incomplete recording is an error;
+    /// a live stream alone that the viewer did not take whole is only a warning.
+    saves_file: bool,
     bodies: Vec<(String, f32)>,
     color_by: ColorBy,
     /// Largest value of the colour field seen so far: the top of the colour scale, so that
@@ -87,6 +90,7 @@ impl RerunRecorder {
         Ok(Self {
             stream,
             target,
+            saves_file: rrd.is_some(),
             bodies: bodies
                 .iter()
                 .map(|b| (b.name.clone(), 0.5 * b.spacing as f32))
@@ -226,10 +230,20 @@ impl Recorder for RerunRecorder {
     }
 
     fn finish(&mut self, _summary: &Summary) -> Result<(), RecordError> {
-        self.stream
-            .flush_with_timeout(FLUSH_TIMEOUT)
-            .map_err(|e| self.fail(format!("the recording could not be completed ({e})")))?;
+        let flushed = self.stream.flush_with_timeout(FLUSH_TIMEOUT);
         self.stream.disconnect();
-        Ok(())
+        match flushed {
+            Ok(()) => Ok(()),
+            Err(e) if self.saves_file => {
+                Err(self.fail(format!("the recording could not be completed ({e})")))
+            }
+            Err(e) => {
+                eprintln!(
+                    "warning: the Rerun viewer at {} did not take the whole recording ({e})",
+                    self.target
+                );
+                Ok(())
+            }
+        }
     }
 }
