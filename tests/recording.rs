@@ -1,8 +1,8 @@
 //! Recording a run: the MCAP file holds every recorded step of every body with the values
 //! the simulation had in memory, in the promised topics and schemas; the `.rrd` file is a
 //! complete Rerun stream; plots are written; and a recorder that cannot write (missing
-//! directory, full disk) stops the run with one clear error, never a panic and never a
-//! half-written summary.
+//! directory, full disk, a file that may not grow) gives one clear error, never a panic and
+//! never a half-written summary.
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -373,12 +373,12 @@ fn unwritable_mcap_path_is_one_clear_error() {
     assert!(!dir.join("summary.json").exists());
 }
 
-/// A full disk (`/dev/full`) under the MCAP recording: exit code 1, one message naming
-/// the file and the reason, and a whole `summary.json` that says the run failed.
+/// A full disk (`/dev/full`) under the MCAP recording is found when the file is opened,
+/// before the run starts: exit code 1 and one message naming the file and the reason.
 #[test]
 fn full_disk_under_the_recording_is_one_clear_error() {
     let dir = scratch("rec_full");
-    let (code, _, err) = slrkpm(&[
+    let (code, out, err) = slrkpm(&[
         "run",
         "scenarios/taylor_bar_coarse.ron",
         "--out",
@@ -395,11 +395,48 @@ fn full_disk_under_the_recording_is_one_clear_error() {
         "{err}"
     );
     assert!(!err.contains("panicked"), "{err}");
+    assert!(out.is_empty(), "the run must not have started: {out}");
+}
+
+/// The recording outgrowing what the file system allows mid-run (a 500 KiB file-size
+/// limit, `ulimit -f`, with `SIGXFSZ` ignored so that the write fails with `EFBIG` as on a
+/// full disk): the run stops with exit code 1 and one message naming the file and the
+/// reason, and `summary.json` is whole and says the run failed and why.
+#[test]
+fn recording_that_cannot_grow_stops_the_run_with_a_whole_summary() {
+    let dir = scratch("rec_fsize");
+    let out = Command::new("bash")
+        .args([
+            "-c",
+            r#"trap "" XFSZ; ulimit -f 500; exec "$0" "$@""#,
+            env!("CARGO_BIN_EXE_slrkpm"),
+            "run",
+            "scenarios/taylor_bar_coarse.ron",
+            "--out",
+            dir.to_str().unwrap(),
+            "--set",
+            "end_time=3e-6",
+            "--quiet",
+        ])
+        .output()
+        .expect("bash runs");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    let mcap = dir.join("particles.mcap");
+    assert!(
+        err.contains(&format!("cannot write {}", mcap.display())) && err.contains("File too large"),
+        "{err}"
+    );
+    assert!(!err.contains("panicked"), "{err}");
     let written: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap())
             .expect("summary.json is whole");
     assert_eq!(written["status"], "failed");
-    assert!(written["error"].as_str().unwrap().contains("/dev/full"));
+    assert!(written["error"]
+        .as_str()
+        .unwrap()
+        .contains("particles.mcap"));
+    assert!(written["simulated_time"].as_f64().unwrap() < 3e-6);
 }
 
 /// `run --plot` writes the four PNGs; `plot` on a directory without `history.csv` is one

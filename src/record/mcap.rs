@@ -12,8 +12,8 @@
 //!
 //! The point cloud packs, per node, `f32` fields `x, y, z` (m), `eps_p`, `von_mises` (Pa),
 //! `pressure` (Pa), `speed` (m/s) and a `u32` `body`, 32 bytes a point. The `state` channel
-//! holds the same nodes at full precision, with velocities. A metadata record `slrkpm`
-//! names the scenario and bodies; one named `summary` holds `summary.json` at the end.
+//! holds the same nodes at full precision, with velocities. At the end, a metadata record
+//! `slrkpm` names the scenario and bodies, and one named `summary` holds `summary.json`.
 
 use std::collections::BTreeMap;
 use std::fs::File;
@@ -158,6 +158,24 @@ pub struct McapRecorder {
     energies: u16,
     sequence: BTreeMap<u16, u32>,
     points: Vec<u8>,
+    /// The `slrkpm` metadata record, written with the summary at the end (so that
+    /// nothing but the header and the first chunk's data is written before the run).
+    run_metadata: BTreeMap<String, String>,
+}
+
+/// The `slrkpm` metadata record: scenario, version and body names.
+fn run_metadata(scenario: &str, bodies: &[Body]) -> BTreeMap<String, String> {
+    let mut run = BTreeMap::from([
+        ("scenario".to_string(), scenario.to_string()),
+        (
+            "slrkpm_version".to_string(),
+            env!("CARGO_PKG_VERSION").to_string(),
+        ),
+    ]);
+    for (b, body) in bodies.iter().enumerate() {
+        run.insert(format!("body.{b}"), body.name.clone());
+    }
+    run
 }
 
 impl McapRecorder {
@@ -230,24 +248,10 @@ impl McapRecorder {
         let energies = w
             .add_channel(energies_id, ENERGIES_TOPIC, "json", &no_metadata)
             .map_err(fail)?;
-        let mut run = BTreeMap::from([
-            ("scenario".to_string(), scenario.to_string()),
-            (
-                "slrkpm_version".to_string(),
-                env!("CARGO_PKG_VERSION").to_string(),
-            ),
-        ]);
-        for (b, body) in bodies.iter().enumerate() {
-            run.insert(format!("body.{b}"), body.name.clone());
-        }
-        w.write_metadata(&Metadata {
-            name: "slrkpm".into(),
-            metadata: run,
-        })
-        .map_err(fail)?;
         Ok(Self {
             path: path.to_path_buf(),
             writer: Some(w),
+            run_metadata: run_metadata(scenario, bodies),
             bodies: channels,
             energies,
             sequence: BTreeMap::new(),
@@ -348,6 +352,11 @@ impl Recorder for McapRecorder {
             return Ok(());
         };
         let fail = |e: mcap::McapError| RecordError::caused(&self.path, &e);
+        w.write_metadata(&Metadata {
+            name: "slrkpm".into(),
+            metadata: std::mem::take(&mut self.run_metadata),
+        })
+        .map_err(fail)?;
         let text = serde_json::to_string(summary).expect("the summary serialises");
         w.write_metadata(&Metadata {
             name: "summary".into(),
