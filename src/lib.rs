@@ -8,12 +8,14 @@
 //! 2. **neighbours**: fixed-radius CSR lists per body in the current configuration
 //!    ([`neighbours`]);
 //! 3. **shape functions**: semi-Lagrangian RK functions ([`kernel`], [`shape`]) at the
-//!    evaluation points of the nodal integration ([`integration`]), reduced to the gradient
-//!    operator `B_I(x_L)`;
+//!    evaluation points of the nodal integration ([`integration`]: DNI, SNNI, NSNI, MSNNI
+//!    and their variationally consistent forms), reduced to the gradient operators
+//!    `B_I(x_L)` (trial and, corrected, test) and the stabilisation operators;
 //! 4. **stress**: velocity gradient, objective stress update and J2 return map
-//!    ([`material`]), volume update;
-//! 5. **internal force** with the same gradient operator;
-//! 6. **time step** from the current wave speed;
+//!    ([`material`]), volume update, stabilisation stresses;
+//! 5. **internal force** with the test gradients and the stabilisation, a deterministic
+//!    scatter ([`scatter`]);
+//! 6. **time step** from the current wave speed and the stabilisation's stiffening;
 //! 7. **velocity update** with lumped masses;
 //! 8. **boundaries**: kinematic constraints (rigid planes);
 //! 9. **measure**: non-finite chokepoint and energies ([`metrics`]).

@@ -229,6 +229,7 @@ pub fn plot(dir: &Path, mcap: Option<&Path>) -> Result<Vec<PathBuf>, PlotError> 
             ("kinetic", BLUE, versus("kinetic_J", 1.0)),
             ("elastic", GREEN, versus("elastic_J", 1.0)),
             ("plastic work", RED, versus("plastic_J", 1.0)),
+            ("stabilisation work", CYAN, versus("stabilisation_J", 1.0)),
             ("wall work", MAGENTA, versus("wall_J", 1.0)),
             ("total", BLACK, versus("total_J", 1.0)),
         ],

@@ -78,6 +78,9 @@ pub struct EnergyBalance {
     pub relative_error: f64,
     /// `wall / initial_kinetic`.
     pub wall_share: f64,
+    /// `vc_correction / initial_kinetic`: `relative_error + vc_correction_share` is the
+    /// balance with the VC correction's work counted (zero for the other schemes).
+    pub vc_correction_share: f64,
 }
 
 /// Contents of `summary.json`.
@@ -322,6 +325,7 @@ fn summarise(
             last,
             relative_error: (last.total - sim.initial_kinetic) / sim.initial_kinetic,
             wall_share: last.wall / sim.initial_kinetic,
+            vc_correction_share: last.vc_correction / sim.initial_kinetic,
         },
     }
 }

@@ -457,8 +457,8 @@ pub type Hessian = [f64; 6];
 /// Implicit-gradient RK functions at the reference point `x` of `separations` (`x - x_k`),
 /// with a quadratic basis (seed eq. 35; Chen et al. 2004, Hillman & Chen 2015): weights
 /// `Psi_I^{∇α}(x)` with `sum_I Psi_I^{∇α}(x) p(x_I) = D^α p(x)` for every polynomial `p` of
-/// degree two, for the first derivatives (`first[k]`) and the second derivatives
-/// (`second[k]`, [`Hessian`] order) of every real entry `k`.
+/// degree two, for the first derivatives (`first[k]`, when asked for) and the second
+/// derivatives (`second[k]`, [`Hessian`] order) of every real entry `k`.
 ///
 /// With `Q(u) = [1, u_x, u_y, u_z, u_x²/2, u_y²/2, u_z²/2, u_x u_y, u_y u_z, u_z u_x]`,
 /// `u = (x_I - x) / a`, Taylor's theorem gives `p(x_I) = sum_β a^|β| Q_β(u_I) D^β p(x)`, so
@@ -468,7 +468,7 @@ pub fn implicit_gradients_at(
     x: DVec3,
     separations: &Separations,
     kernel: &Kernel,
-    first: &mut [DVec3],
+    first: Option<&mut [DVec3]>,
     second: &mut [Hessian],
 ) -> Result<(), SingularMoment> {
     match kernel.kind {
@@ -515,7 +515,7 @@ fn implicit_gradients_with(
     x: DVec3,
     separations: &Separations,
     radius: f64,
-    first: &mut [DVec3],
+    mut first: Option<&mut [DVec3]>,
     second: &mut [Hessian],
 ) -> Result<(), SingularMoment> {
     const T: usize = QUADRATIC_TERMS;
@@ -577,11 +577,15 @@ fn implicit_gradients_with(
     for k in 0..n {
         let (q, phi) = sample(k);
         if phi == 0.0 {
-            first[k] = DVec3::ZERO;
+            if let Some(first) = first.as_deref_mut() {
+                first[k] = DVec3::ZERO;
+            }
             second[k] = [0.0; 6];
             continue;
         }
-        first[k] = DVec3::new(dot(&d1[0], &q), dot(&d1[1], &q), dot(&d1[2], &q)) * phi;
+        if let Some(first) = first.as_deref_mut() {
+            first[k] = DVec3::new(dot(&d1[0], &q), dot(&d1[1], &q), dot(&d1[2], &q)) * phi;
+        }
         second[k] = std::array::from_fn(|m| dot(&d2[m], &q) * phi);
     }
     Ok(())

@@ -17,12 +17,12 @@ use glam::{DMat3, DVec3};
 use rayon::prelude::*;
 
 use crate::geometry;
-use crate::material::deviatoric;
 use crate::integration::{
     self, row_gradient, row_stabilisation_gradients, stabilisation_weights, BoundaryFacets,
     GradientOperator, ShapeFailure,
 };
 use crate::kernel::Kernel;
+use crate::material::deviatoric;
 use crate::neighbours::{NeighbourList, SearchGroup, VerletSearch};
 use crate::particles::{Body, Particles};
 use crate::scatter::{Scatter, TASKS};
@@ -107,6 +107,8 @@ impl StageTimes {
 pub struct EnergyLedger {
     /// Kinetic energy removed by kinematic wall constraints.
     pub wall: f64,
+    /// Work of the VC correction, see [`Energies::vc_correction`].
+    pub vc_correction: f64,
 }
 
 /// The energies at the current full step (J), each computed on its own.
@@ -124,6 +126,14 @@ pub struct Energies {
     pub stabilisation: f64,
     /// Work absorbed by wall constraints.
     pub wall: f64,
+    /// Work done against the variationally consistent correction of the test gradients,
+    /// `sum_steps sum_L V_L sigma_L : (sum_I v_I (x) (B^_I - B_I)(x_L)) dt` with the
+    /// mid-step stress: the corrected force is no longer the gradient of the stored and
+    /// dissipated energy, and this is what it takes from (or, negative, gives to) the
+    /// kinetic energy beyond them. Not part of `total`, so that a VC scheme's balance shows
+    /// it; `total + vc_correction` is what such a scheme conserves. Zero for the other
+    /// schemes.
+    pub vc_correction: f64,
     /// `kinetic + elastic + plastic + stabilisation + wall`: constant for a conservative
     /// discretisation.
     pub total: f64,
@@ -207,6 +217,7 @@ pub struct Simulation {
     search: VerletSearch,
     operator: GradientOperator,
     velocity_gradient: Vec<DMat3>,
+    vc_power: Vec<f64>,
     force: Vec<DVec3>,
     force_scatter: Scatter<DVec3>,
 }
@@ -287,6 +298,7 @@ impl Simulation {
             search: VerletSearch::default(),
             operator: GradientOperator::default(),
             velocity_gradient: Vec::new(),
+            vc_power: Vec::new(),
             force: Vec::new(),
             force_scatter: Scatter::default(),
         };
@@ -465,13 +477,18 @@ impl Simulation {
         let beta = self.discretisation.beta;
         self.velocity_gradient
             .resize(if keep_gradient { p.len() } else { 0 }, DMat3::ZERO);
-        let mut gradient_out: Vec<Option<&mut DMat3>> = if keep_gradient {
-            self.velocity_gradient.iter_mut().map(Some).collect()
+        self.vc_power
+            .resize(if keep_gradient { p.len() } else { 0 }, 0.0);
+        let mut gradient_out: Vec<Option<(&mut DMat3, &mut f64)>> = if keep_gradient {
+            self.velocity_gradient
+                .iter_mut()
+                .zip(self.vc_power.iter_mut())
+                .map(Some)
+                .collect()
         } else {
             (0..p.len()).map(|_| None).collect()
         };
-        let mut stabilisation_out: Vec<Option<(&mut [DMat3; 3], &mut f64)>> = if kind.stabilised()
-        {
+        let mut stabilisation_out: Vec<Option<(&mut [DMat3; 3], &mut f64)>> = if kind.stabilised() {
             self.stabilisation_stress
                 .iter_mut()
                 .zip(self.stabilisation_work.iter_mut())
@@ -495,10 +512,12 @@ impl Simulation {
                     let range = neighbours.row_range(node);
                     let l = row_gradient(row, &op.trial[range.clone()], velocity);
                     let material = &bodies[body as usize].material;
+                    let stress_before = *stress;
                     let update = material.update_stress(stress, eps_p, l, dt);
                     if let Some((sigma_s, stabilisation_work)) = sigma_s {
                         let spin = 0.5 * (l - l.transpose());
-                        let ls = row_stabilisation_gradients(row, &op.second[range], velocity);
+                        let ls =
+                            row_stabilisation_gradients(row, &op.second[range.clone()], velocity);
                         let weights = stabilisation_weights(kind, *volume, beta)
                             * op.stabilisation_scale[node];
                         let plastic = update.delta_eps_p > 0.0;
@@ -519,13 +538,18 @@ impl Simulation {
                     let trace_d = l.x_axis.x + l.y_axis.y + l.z_axis.z;
                     *volume *= (dt * trace_d).exp();
                     *work += update.plastic_work_density * *volume;
-                    if let Some(l_out) = l_out {
+                    if let Some((l_out, power)) = l_out {
                         **l_out = l;
+                        let l_vc = row_gradient(row, &op.test[range.clone()], velocity) - l;
+                        let mid = 0.5 * (stress_before + *stress);
+                        **power =
+                            *volume * (0..3).map(|c| mid.col(c).dot(l_vc.col(c))).sum::<f64>();
                     }
                 },
             );
         if keep_gradient {
             self.facets.advance(&self.velocity_gradient, dt);
+            self.ledger.vc_correction += dt * self.vc_power.par_iter().sum::<f64>();
         }
     }
 
@@ -720,6 +744,7 @@ impl Simulation {
             plastic,
             stabilisation,
             wall,
+            vc_correction: self.ledger.vc_correction,
             total: kinetic + elastic + plastic + stabilisation + wall,
         }
     }

@@ -11,8 +11,9 @@
 //! - [`dni`]: direct nodal integration, the direct gradient at the node.
 //! - [`snni`]: stabilised non-conforming nodal integration, the gradient smoothed over a
 //!   cubic nodal cell of the node's current volume.
-//! - [`nsni`]: naturally stabilised nodal integration, implicit gradients at the node plus a
-//!   strain-gradient term weighted by the second moments of the nodal cell.
+//! - [`nsni`]: naturally stabilised nodal integration, the SNNI gradient plus an
+//!   implicit-gradient strain-gradient term weighted by the second moments of the nodal
+//!   cell.
 //! - [`msnni`]: modified SNNI, the SNNI gradient plus a penalty on the difference to
 //!   half-cell gradients.
 //! - [`vc`]: the variationally consistent correction of the test-function gradients, for
@@ -86,7 +87,8 @@ pub fn stabilisation_weights(kind: IntegrationKind, volume: f64, beta: f64) -> D
 /// ([`GradientOperator::stiffening`]). A regular lattice node under NSNI sits at 1.36–1.41
 /// (coarse Taylor bar, t = 0); where a distorted neighbourhood at the bar's foot makes the
 /// quadratic fit, and with it the strain-gradient operator, much stiffer, the node's
-/// stabilisation weight is scaled down to this cap. Measured on the coarse bar with NSNI to
+/// stabilisation weight is scaled down to this cap. Measured on the coarse bar with NSNI (on
+/// the DNI base first tried, see [`nsni`]) to
 /// 20 µs: uncapped, the stiffest node cut the step 4.9-fold (2,378 steps); capped, 727
 /// steps, with radius and height changed by 0.3 % and 0.04 %.
 pub const MAX_STIFFENING: f64 = 1.5;
@@ -94,11 +96,11 @@ pub const MAX_STIFFENING: f64 = 1.5;
 /// Neighbour search radius that a scheme needs so that row `L` holds every node whose
 /// support (radius `kernel_radius`) covers any of `L`'s evaluation points; `cell` is the
 /// nodal-cell edge `V_L^(1/3)` (or the largest one, for a whole body). The cell faces of
-/// SNNI and MSNNI, and the boundary points of the VC correction, lie half a cell from the
-/// node.
+/// SNNI, NSNI and MSNNI, and the boundary points of the VC correction, lie half a cell from
+/// the node.
 pub fn search_radius(kind: IntegrationKind, kernel_radius: f64, cell: f64) -> f64 {
     match kind {
-        IntegrationKind::Dni | IntegrationKind::Nsni => kernel_radius,
+        IntegrationKind::Dni => kernel_radius,
         _ => snni::search_radius(kernel_radius, cell),
     }
 }
@@ -297,6 +299,7 @@ fn node_operators(
                     ),
                     (IntegrationKind::Nsni, Some(row_second)) => nsni::node_gradients(
                         x,
+                        volume,
                         row,
                         positions,
                         kernel,

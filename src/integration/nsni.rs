@@ -10,31 +10,37 @@
 //!
 //! for the cubic cell of edge `s_L = V_L^(1/3)` used by SNNI.
 //!
-//! **Gradients.** The nodal strain uses the direct gradient at the node, as DNI does
-//! (Hillman & Chen's NSNI is built on DNI; the VC correction then applies to it). The strain
-//! gradient uses implicit-gradient RK functions with a quadratic basis evaluated at the node
+//! **Gradients.** The nodal strain uses SNNI's smoothed gradient over the same cubic cell
+//! ([`super::snni`]; the seed allows NSNI on a DNI or an SNNI base). The strain gradient
+//! uses implicit-gradient RK functions with a quadratic basis evaluated at the node
 //! ([`shape::implicit_gradients_at`], seed eq. 35): `eps_,k = sym sum_I u_I (x)
 //! Psi_I^{∇∇}(x_L) e_k`, so no second derivative of the moment matrix or the kernel is
 //! formed. The second-derivative functions give zero for every linear field, so the
-//! stabilisation does not disturb the patch test.
+//! stabilisation does not disturb the patch test. Where the neighbours do not resolve the
+//! quadratic basis (fewer than ten covering nodes, or a moment-matrix condition number above
+//! [`shape::MAX_CONDITION`]: sparse rim nodes of the mushroomed foot late in the Taylor
+//! bar), the node's stabilisation is dropped rather than the run stopped; the linear basis
+//! of its SNNI gradient is still required.
 //!
-//! The implicit first derivatives of the same quadratic fit would spare the direct gradient,
-//! but used for the nodal strain they make the explicit step unstable at the foot of the
-//! Taylor bar at CFL 0.5 (measured: the coarse bar fails at step 211 with the
-//! stabilisation switched off, while the direct gradient runs), so the direct gradient is
-//! kept.
+//! Two other bases were tried on the coarse Taylor bar and dropped: the implicit first
+//! derivatives of the same quadratic fit made the explicit step unstable at the bar's foot
+//! at CFL 0.5 (the run failed at step 211 even without stabilisation), and the direct
+//! gradient (DNI base) ran on its own but with the VC correction gained energy until a
+//! node left the bar (failure at 73.6 µs), DNI's divergence mismatch at the surface being
+//! far larger than SNNI's.
 
 use glam::DVec3;
 
 use crate::kernel::Kernel;
 use crate::shape::{self, Hessian, Separations, SingularMoment};
 
-/// Direct gradients `grad Psi_I(x_L)` (to `gradients`) and implicit second derivatives
-/// `Psi_I^{∇∇}(x_L)` (to `second`) for the nodes `row` of node `L` at `x_node`; `values` is
-/// scratch.
+/// Smoothed gradients `grad~Psi_I(x_L)` of the cell of volume `volume` (to `gradients`) and
+/// implicit second derivatives `Psi_I^{∇∇}(x_L)` (to `second`) for the nodes `row` of node
+/// `L` at `x_node`; `values` is scratch.
 #[allow(clippy::too_many_arguments)]
 pub fn node_gradients(
     x_node: DVec3,
+    volume: f64,
     row: &[u32],
     positions: &[DVec3],
     kernel: &Kernel,
@@ -43,12 +49,23 @@ pub fn node_gradients(
     gradients: &mut [DVec3],
     second: &mut [Hessian],
 ) -> Result<(), SingularMoment> {
-    separations.fill(x_node, row, positions);
-    values.resize(separations.padded_len(), 0.0);
-    // The implicit first derivatives are written to `gradients` and then replaced by the
-    // direct ones.
-    shape::implicit_gradients_at(x_node, separations, kernel, gradients, second)?;
-    shape::values_and_gradients_at(x_node, separations, kernel, values, gradients)
+    super::snni::node_gradients(
+        x_node,
+        volume,
+        row,
+        positions,
+        kernel,
+        separations,
+        values,
+        gradients,
+        None,
+    )?;
+    // Where the neighbours do not resolve a quadratic basis (a sparse rim node at the foot),
+    // the node gets no stabilisation and is integrated by SNNI alone.
+    if shape::implicit_gradients_at(x_node, separations, kernel, None, second).is_err() {
+        second.fill([0.0; 6]);
+    }
+    Ok(())
 }
 
 /// Second moments `M_Lk = V_L s_L^2 / 12` of the cubic nodal cell of volume `volume`.

@@ -37,7 +37,7 @@ impl Recorder for SummaryRecorder {
 
 /// The header of `history.csv`.
 pub const HISTORY_HEADER: &str =
-    "time_s,height_m,radius_m,kinetic_J,elastic_J,plastic_J,internal_J,wall_J,total_J";
+    "time_s,height_m,radius_m,kinetic_J,elastic_J,plastic_J,internal_J,stabilisation_J,wall_J,total_J";
 
 /// `history` as the text of `history.csv`.
 pub fn history_csv(history: &[HistoryRow]) -> String {
@@ -45,7 +45,7 @@ pub fn history_csv(history: &[HistoryRow]) -> String {
     for r in history {
         let e = &r.energies;
         csv.push_str(&format!(
-            "{:.9e},{:.9e},{:.9e},{:.9e},{:.9e},{:.9e},{:.9e},{:.9e},{:.9e}\n",
+            "{:.9e},{:.9e},{:.9e},{:.9e},{:.9e},{:.9e},{:.9e},{:.9e},{:.9e},{:.9e}\n",
             r.time,
             r.height,
             r.radius,
@@ -53,6 +53,7 @@ pub fn history_csv(history: &[HistoryRow]) -> String {
             e.elastic,
             e.plastic,
             e.elastic + e.plastic,
+            e.stabilisation,
             e.wall,
             e.total
         ));
