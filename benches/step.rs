@@ -69,5 +69,11 @@ fn stages(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, stages);
+// No HTML plots: criterion draws them with plotters' system-font text, which this build's
+// plotters (bitmap backend with a bundled font, for `slrkpm plot`) does not provide.
+criterion_group! {
+    name = benches;
+    config = Criterion::default().without_plots();
+    targets = stages
+}
 criterion_main!(benches);

@@ -12,7 +12,10 @@
 //!   full one by +0.9 % (DNI), +1.9 % (SNNI) and -4.1 % (VC-MSNNI, whose stabilisation
 //!   scales with the cell size), plus the 0.7 % that DNI's radius moves with round-off.
 //!   The schemes without a full-resolution run (NSNI, MSNNI, VC-SNNI) are held to their
-//!   table sibling's value (VC-NSNI, VC-MSNNI, SNNI).
+//!   table sibling's value: VC-MSNNI for both stabilised schemes, SNNI for VC-SNNI.
+//!   VC-NSNI has no test here: it is unstable on the Taylor bar (the full-resolution run
+//!   fails at 18.9 µs, the coarse one at 78.9 µs, with the energy growing; see the
+//!   README), so there is no band to hold it to.
 //! - **face roughness**: the stabilised schemes' impact face is smooth (below 0.35 lattice
 //!   steps); DNI's and SNNI's is not (above 0.5), as the seed reports (full resolution:
 //!   DNI 0.96, SNNI 0.89, VC-MSNNI 0.26).
@@ -31,7 +34,6 @@ use slrkpm::scenario::load;
 const DNI: (f64, f64) = (0.7271, 1.6490);
 const SNNI: (f64, f64) = (0.7190, 1.6486);
 const VC_MSNNI: (f64, f64) = (0.7072, 1.6552);
-const VC_NSNI: (f64, f64) = (0.0, 0.0);
 
 fn run_coarse(integration: &str) -> RunResult {
     let overrides = vec![format!("discretisation.integration={integration}")];
@@ -120,18 +122,13 @@ fn coarse_taylor_bar_vc_msnni() {
 }
 
 #[test]
-fn coarse_taylor_bar_vc_nsni() {
-    check("VcNsni", VC_NSNI, true, 0.02);
-}
-
-#[test]
 fn coarse_taylor_bar_msnni() {
     check("Msnni", VC_MSNNI, true, 0.02);
 }
 
 #[test]
 fn coarse_taylor_bar_nsni() {
-    check("Nsni", VC_NSNI, true, 0.02);
+    check("Nsni", VC_MSNNI, true, 0.02);
 }
 
 #[test]
