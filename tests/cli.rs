@@ -2,31 +2,13 @@
 //! outputs, bad input gets one clear message and a non-zero exit (never a panic), and
 //! non-finite state stops the run naming the step, body and particle.
 
-use std::path::{Path, PathBuf};
-use std::process::Command;
+mod common;
+use common::{scratch, slrkpm};
+use std::path::Path;
 
 use slrkpm::run::{run_simulation, RunError, RunOptions};
 use slrkpm::scenario::load;
 use slrkpm::solver::{Simulation, StepError};
-
-fn slrkpm(args: &[&str]) -> (i32, String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_slrkpm"))
-        .args(args)
-        .output()
-        .expect("the binary runs");
-    (
-        out.status.code().unwrap_or(-1),
-        String::from_utf8_lossy(&out.stdout).into_owned(),
-        String::from_utf8_lossy(&out.stderr).into_owned(),
-    )
-}
-
-fn scratch(name: &str) -> PathBuf {
-    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join(name);
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).expect("scratch dir");
-    dir
-}
 
 /// `check` prints nodes per body, first time step, steps and memory, and runs nothing.
 #[test]

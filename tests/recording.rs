@@ -4,8 +4,10 @@
 //! directory, full disk, a file that may not grow) gives one clear error, never a panic and
 //! never a half-written summary.
 
+mod common;
+use common::{scratch, slrkpm};
 use std::collections::BTreeMap;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::Command;
 
 use base64::Engine;
@@ -21,25 +23,6 @@ use slrkpm::record::{Frame, RecordError, Recorder, Recorders};
 use slrkpm::run::{run_recorded, RunError, Summary};
 use slrkpm::scenario::{load, Scenario};
 use slrkpm::solver::{Energies, Simulation};
-
-fn slrkpm(args: &[&str]) -> (i32, String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_slrkpm"))
-        .args(args)
-        .output()
-        .expect("the binary runs");
-    (
-        out.status.code().unwrap_or(-1),
-        String::from_utf8_lossy(&out.stdout).into_owned(),
-        String::from_utf8_lossy(&out.stderr).into_owned(),
-    )
-}
-
-fn scratch(name: &str) -> PathBuf {
-    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join(name);
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).expect("scratch dir");
-    dir
-}
 
 /// The coarse Taylor bar, 3 µs: the frames at 0, 1, 2 and 3 µs.
 fn short_bar() -> Scenario {
