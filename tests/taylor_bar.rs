@@ -13,9 +13,9 @@
 //!   scales with the cell size), plus the 0.7 % that DNI's radius moves with round-off.
 //!   The schemes without a full-resolution run (NSNI, MSNNI, VC-SNNI) are held to their
 //!   table sibling's value: VC-MSNNI for both stabilised schemes, SNNI for VC-SNNI.
-//!   VC-NSNI has no test here: it is unstable on the Taylor bar (the full-resolution run
-//!   fails at 18.9 µs, the coarse one at 78.9 µs, with the energy growing; see the
-//!   README), so there is no band to hold it to.
+//!   VC-NSNI is unstable at the scenario's CFL 0.5 (the full-resolution run fails at
+//!   18.9 µs, the coarse one at 78.9 µs, with the energy growing; see the README); it is
+//!   tested at CFL 0.25, where the coarse bar runs through, against VC-MSNNI's value.
 //! - **face roughness**: the stabilised schemes' impact face is smooth (below 0.35 lattice
 //!   steps); DNI's and SNNI's is not (above 0.5), as the seed reports (full resolution:
 //!   DNI 0.96, SNNI 0.89, VC-MSNNI 0.26).
@@ -35,8 +35,9 @@ const DNI: (f64, f64) = (0.7271, 1.6490);
 const SNNI: (f64, f64) = (0.7190, 1.6486);
 const VC_MSNNI: (f64, f64) = (0.7072, 1.6552);
 
-fn run_coarse(integration: &str) -> RunResult {
-    let overrides = vec![format!("discretisation.integration={integration}")];
+fn run_coarse(integration: &str, extra: &[&str]) -> RunResult {
+    let mut overrides = vec![format!("discretisation.integration={integration}")];
+    overrides.extend(extra.iter().map(|s| s.to_string()));
     let scenario = load(Path::new("scenarios/taylor_bar_coarse.ron"), &overrides)
         .expect("the coarse scenario is valid");
     let options = RunOptions {
@@ -50,7 +51,24 @@ fn run_coarse(integration: &str) -> RunResult {
 /// in cm, a smooth or rough impact face, and an energy-balance tolerance (fraction of the
 /// initial kinetic energy).
 fn check(integration: &str, (radius_cm, height_cm): (f64, f64), smooth_face: bool, energy: f64) {
-    let result = run_coarse(integration);
+    check_with(
+        integration,
+        &[],
+        (radius_cm, height_cm),
+        smooth_face,
+        energy,
+    );
+}
+
+/// [`check`] with further scenario overrides.
+fn check_with(
+    integration: &str,
+    extra: &[&str],
+    (radius_cm, height_cm): (f64, f64),
+    smooth_face: bool,
+    energy: f64,
+) {
+    let result = run_coarse(integration, extra);
     let s = &result.summary;
     let bar = &s.metrics["bar"];
     let e = &s.energy;
@@ -134,4 +152,9 @@ fn coarse_taylor_bar_nsni() {
 #[test]
 fn coarse_taylor_bar_vc_snni() {
     check("VcSnni", SNNI, false, 0.02);
+}
+
+#[test]
+fn coarse_taylor_bar_vc_nsni_at_cfl_quarter() {
+    check_with("VcNsni", &["cfl=0.25"], VC_MSNNI, true, 0.02);
 }
