@@ -11,7 +11,7 @@ use std::path::Path;
 
 use criterion::{criterion_group, criterion_main, BatchSize, BenchmarkId, Criterion, Throughput};
 use slrkpm::neighbours::NeighbourList;
-use slrkpm::scenario::load;
+use slrkpm::scenario::{load, UnresolvedBasis};
 use slrkpm::solver::Simulation;
 
 fn bars() -> Vec<(&'static str, &'static str, Simulation)> {
@@ -57,7 +57,10 @@ fn stages(c: &mut Criterion) {
         });
         group.bench_function(id("neighbours"), |b| b.iter(|| sim.rebuild_neighbours()));
         group.bench_function(id("shape_functions"), |b| {
-            b.iter(|| sim.build_shape_functions().expect("shape functions build"))
+            b.iter(|| {
+                sim.build_shape_functions(UnresolvedBasis::Refuse)
+                    .expect("shape functions build")
+            })
         });
         // Every timed step starts from the same state (a clone made outside the timing), so
         // the bench never runs the bar further than its first steps.

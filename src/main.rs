@@ -145,22 +145,37 @@ fn real_main() -> anyhow::Result<()> {
                         );
                     }
                     if let Some(p) = &s.penetration {
-                        println!(
-                            "  {} into {}: depth {:.2} mm{}, residual velocity {:.1} m/s",
-                            p.projectile,
-                            p.target,
-                            1e3 * p.depth_m,
-                            match (
-                                p.depth_over_diameter,
-                                p.cavity_expansion_depth_over_diameter
-                            ) {
-                                (Some(d), Some(c)) => {
-                                    format!(" (P/D {d:.3}; cavity expansion, rigid: {c:.3})")
-                                }
-                                _ => String::new(),
-                            },
-                            p.residual_velocity_m_s
-                        );
+                        if p.perforated {
+                            println!(
+                                "  {} through {}: perforated, residual velocity {:.1} m/s{}",
+                                p.projectile,
+                                p.target,
+                                p.residual_velocity_m_s,
+                                p.cavity_expansion_residual_velocity_m_s
+                                    .map(|v| format!(
+                                        " (thick-target cavity expansion over the \
+                                         thickness, rigid: {v:.1} m/s)"
+                                    ))
+                                    .unwrap_or_default()
+                            );
+                        } else {
+                            println!(
+                                "  {} into {}: depth {:.2} mm{}, residual velocity {:.1} m/s",
+                                p.projectile,
+                                p.target,
+                                1e3 * p.depth_m,
+                                match (
+                                    p.depth_over_diameter,
+                                    p.cavity_expansion_depth_over_diameter
+                                ) {
+                                    (Some(d), Some(c)) => {
+                                        format!(" (P/D {d:.3}; cavity expansion, rigid: {c:.3})")
+                                    }
+                                    _ => String::new(),
+                                },
+                                p.residual_velocity_m_s
+                            );
+                        }
                     }
                     println!(
                         "  energy balance error {:.3} % of initial kinetic (wall took {:.1} %)",

@@ -187,24 +187,59 @@ fn lowest_z(points: &[DVec3]) -> f64 {
     points.iter().map(|x| x.z).fold(f64::INFINITY, f64::min)
 }
 
-/// Depth of penetration of a rigid projectile with a hemispherical nose into a thick
-/// elastic–perfectly-plastic target by the cavity-expansion model (Forrestal & Luk 1988
-/// form, DESIGN.md §3): `P = m / (2 pi a^2 N B rho_t) ln(1 + N B rho_t V^2 / (A Y))` with
-/// nose factor `N = 1/2`, `B = 3/2` and the incompressible `A = (2/3)(1 + ln(2E / 3Y))`;
-/// `mass` and nose radius `a` of the projectile, striking speed `speed`, target yield
-/// `yield_stress`, modulus `youngs_modulus` and density `density` (SI).
-pub fn cavity_expansion_depth(
-    mass: f64,
-    a: f64,
-    speed: f64,
-    yield_stress: f64,
-    youngs_modulus: f64,
-    density: f64,
-) -> f64 {
-    let (n, b) = (0.5, 1.5);
-    let big_a = 2.0 / 3.0 * (1.0 + (2.0 * youngs_modulus / (3.0 * yield_stress)).ln());
-    mass / (2.0 * std::f64::consts::PI * a * a * n * b * density)
-        * (1.0 + n * b * density * speed * speed / (big_a * yield_stress)).ln()
+/// A rigid projectile with a hemispherical nose against an elastic–perfectly-plastic target
+/// by the cavity-expansion model (Forrestal & Luk 1988 form, DESIGN.md §3): the nose meets
+/// the resistance `F(v) = pi a^2 (A Y + N B rho_t v^2)` with nose factor `N = 1/2`,
+/// `B = 3/2` and the incompressible `A = (2/3)(1 + ln(2E / 3Y))`, and `m v dv/dx = -F(v)`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct CavityExpansion {
+    /// Projectile mass `m` (kg).
+    pub mass: f64,
+    /// Nose radius `a` (m).
+    pub nose_radius: f64,
+    /// Target yield stress `Y` (Pa).
+    pub yield_stress: f64,
+    /// Target Young's modulus `E` (Pa).
+    pub youngs_modulus: f64,
+    /// Target density `rho_t` (kg/m^3).
+    pub density: f64,
+}
+
+impl CavityExpansion {
+    /// `(A Y / (N B rho_t), 2 pi a^2 N B rho_t / m)`: with `u = v^2`, `du/dx = -k (u + u_0)`
+    /// for these `(u_0, k)`, so `u + u_0` decays as `exp(-k x)`.
+    fn decay(&self) -> (f64, f64) {
+        let (n, b) = (0.5, 1.5);
+        let big_a =
+            2.0 / 3.0 * (1.0 + (2.0 * self.youngs_modulus / (3.0 * self.yield_stress)).ln());
+        let dynamic = n * b * self.density;
+        let rate = 2.0 * std::f64::consts::PI * self.nose_radius.powi(2) * dynamic / self.mass;
+        (big_a * self.yield_stress / dynamic, rate)
+    }
+
+    /// Depth of penetration into a thick target at striking speed `speed`:
+    /// `P = m / (2 pi a^2 N B rho_t) ln(1 + N B rho_t V^2 / (A Y))`.
+    pub fn depth(&self, speed: f64) -> f64 {
+        let (u0, k) = self.decay();
+        (1.0 + speed * speed / u0).ln() / k
+    }
+
+    /// Residual velocity after a path `thickness` through the thick-target resistance, zero
+    /// if the projectile stops first:
+    ///
+    /// ```text
+    /// v_r^2 = (V^2 + A Y / (N B rho_t)) exp(-2 pi a^2 N B rho_t H / m) - A Y / (N B rho_t)
+    /// ```
+    ///
+    /// A plate is not a thick target: its free faces let it bulge and thin ahead of the
+    /// nose, and the nose is only partly engaged on entry and exit. So this is a reference
+    /// for a perforation, not a prediction.
+    pub fn residual_velocity(&self, speed: f64, thickness: f64) -> f64 {
+        let (u0, k) = self.decay();
+        ((speed * speed + u0) * (-k * thickness).exp() - u0)
+            .max(0.0)
+            .sqrt()
+    }
 }
 
 #[cfg(test)]
@@ -213,16 +248,47 @@ mod tests {
 
     /// DESIGN.md §3: a steel rod (7850 kg/m^3) of L/D = 3 with a hemispherical nose into
     /// 6061-T6511-like aluminium penetrates P/D ≈ 2.7 at 600 m/s and 4.9 at 900 m/s.
+    /// The DESIGN.md §3 case: a steel rod (7850 kg/m^3) of L/D = 3 with a hemispherical
+    /// nose into 6061-T6511-like aluminium.
+    fn design_case() -> CavityExpansion {
+        let a = 0.005;
+        let volume = std::f64::consts::PI * a * a * (6.0 * a - a)
+            + 2.0 / 3.0 * std::f64::consts::PI * a.powi(3);
+        CavityExpansion {
+            mass: 7850.0 * volume,
+            nose_radius: a,
+            yield_stress: 276e6,
+            youngs_modulus: 68.9e9,
+            density: 2710.0,
+        }
+    }
+
+    /// DESIGN.md §3: P/D ≈ 2.7 at 600 m/s and 4.9 at 900 m/s.
     #[test]
     fn cavity_expansion_matches_the_design_values() {
         let d = 0.01;
-        let a = 0.5 * d;
-        let volume = std::f64::consts::PI * a * a * (3.0 * d - a)
-            + 2.0 / 3.0 * std::f64::consts::PI * a.powi(3);
-        let m = 7850.0 * volume;
-        let p600 = cavity_expansion_depth(m, a, 600.0, 276e6, 68.9e9, 2710.0) / d;
-        let p900 = cavity_expansion_depth(m, a, 900.0, 276e6, 68.9e9, 2710.0) / d;
+        let p600 = design_case().depth(600.0) / d;
+        let p900 = design_case().depth(900.0) / d;
         assert!((p600 - 2.7).abs() < 0.05, "{p600}");
         assert!((p900 - 4.9).abs() < 0.05, "{p900}");
+    }
+
+    /// The residual velocity is the same integral of the resistance as the depth: it is the
+    /// striking speed through no thickness, and zero through the whole depth of
+    /// penetration; in between, the speed falls with the path.
+    #[test]
+    fn cavity_expansion_residual_velocity_is_the_depth_integral() {
+        let model = design_case();
+        let v = 900.0;
+        let depth = model.depth(v);
+        assert!((model.residual_velocity(v, 0.0) - v).abs() < 1e-9 * v);
+        let at_depth = model.residual_velocity(v, depth);
+        assert!(at_depth < 1e-4 * v, "{at_depth}");
+        assert_eq!(model.residual_velocity(v, 2.0 * depth), 0.0);
+        let (thin, thick) = (
+            model.residual_velocity(v, 0.01),
+            model.residual_velocity(v, 0.02),
+        );
+        assert!(thick < thin && thin < v, "{thin} {thick}");
     }
 }

@@ -9,7 +9,7 @@ use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use serde::Serialize;
 
 use crate::geometry;
-use crate::metrics::{cavity_expansion_depth, cylinder_metrics, CylinderMetrics, PenetrationProbe};
+use crate::metrics::{cylinder_metrics, CavityExpansion, CylinderMetrics, PenetrationProbe};
 use crate::record::summary::SummaryRecorder;
 use crate::record::{Frame, RecordError, Recorder, Recorders};
 use crate::scenario::{Scenario, Shape};
@@ -136,6 +136,11 @@ pub struct Summary {
     pub stage_milliseconds_per_step: BTreeMap<String, f64>,
     /// Contact pairs in the last step (each counted from both sides).
     pub contact_pairs: usize,
+    /// Nodes whose cell had a point on the constant basis in the last step
+    /// ([`crate::scenario::UnresolvedBasis::ConstantBasis`]; zero otherwise).
+    pub constant_basis_nodes: usize,
+    /// The most such nodes in any one step.
+    pub constant_basis_nodes_max: usize,
 }
 
 /// The penetration results of `summary.json` ([`crate::scenario::PenetrationSpec`]).
@@ -153,12 +158,21 @@ pub struct PenetrationSummary {
     /// Final depth over the projectile's diameter (if it is a nosed rod).
     pub depth_over_diameter: Option<f64>,
     /// The cavity-expansion depth for a rigid projectile of this mass and nose at the
-    /// striking speed, over the diameter ([`cavity_expansion_depth`]; nosed rods only).
+    /// striking speed, over the diameter ([`CavityExpansion::depth`]; nosed rods only).
     pub cavity_expansion_depth_over_diameter: Option<f64>,
     /// Striking speed along -z (m/s).
     pub striking_velocity_m_s: f64,
     /// Final projectile velocity along -z (m/s): the residual velocity.
     pub residual_velocity_m_s: f64,
+    /// The target's thickness along z (m): its height if it is a cylinder or a box.
+    pub target_thickness_m: Option<f64>,
+    /// Whether the projectile's lowest point has passed the target's initial rear face.
+    pub perforated: bool,
+    /// The residual velocity of a rigid projectile through the thick-target
+    /// cavity-expansion resistance over the target's thickness
+    /// ([`CavityExpansion::residual_velocity`], a reference for a plate, not a prediction; nosed rods
+    /// into cylinders or boxes only).
+    pub cavity_expansion_residual_velocity_m_s: Option<f64>,
     /// `(time s, velocity along -z m/s, depth m)` at every recorded step.
     pub history: Vec<[f64; 3]>,
 }
@@ -399,6 +413,8 @@ fn summarise(
             .map(|(n, s)| (n.to_string(), 1e3 * s / sim.step.max(1) as f64))
             .collect(),
         contact_pairs: sim.contact.pairs(),
+        constant_basis_nodes: sim.constant_basis_nodes(),
+        constant_basis_nodes_max: sim.constant_basis_nodes_max,
     }
 }
 
@@ -419,8 +435,22 @@ fn penetration_summary(
         Shape::NosedRod { diameter, .. } => Some(diameter),
         _ => None,
     };
-    let mass = projectile.material.density * geometry::volume(&projectile.shape);
     let m = &target.material;
+    let model = diameter.map(|d| {
+        let model = CavityExpansion {
+            mass: projectile.material.density * geometry::volume(&projectile.shape),
+            nose_radius: 0.5 * d,
+            yield_stress: m.yield_stress,
+            youngs_modulus: m.youngs_modulus,
+            density: m.density,
+        };
+        (d, model)
+    });
+    let thickness = match target.shape {
+        Shape::Cylinder { height, .. } => Some(height),
+        Shape::Box { min, max } => Some(max.z - min.z),
+        _ => None,
+    };
     PenetrationSummary {
         projectile: projectile.name.clone(),
         target: target.name.clone(),
@@ -430,18 +460,14 @@ fn penetration_summary(
             .map(|r| r.penetration_depth)
             .fold(depth, f64::max),
         depth_over_diameter: diameter.map(|d| depth / d),
-        cavity_expansion_depth_over_diameter: diameter.map(|d| {
-            cavity_expansion_depth(
-                mass,
-                0.5 * d,
-                striking,
-                m.yield_stress,
-                m.youngs_modulus,
-                m.density,
-            ) / d
-        }),
+        cavity_expansion_depth_over_diameter: model.map(|(d, model)| model.depth(striking) / d),
         striking_velocity_m_s: striking,
         residual_velocity_m_s: probe.velocity(&sim.particles, &sim.bodies),
+        target_thickness_m: thickness,
+        perforated: thickness.is_some_and(|h| depth > h),
+        cavity_expansion_residual_velocity_m_s: model
+            .zip(thickness)
+            .map(|((_, model), h)| model.residual_velocity(striking, h)),
         history: history
             .iter()
             .map(|r| [r.time, r.projectile_velocity, r.penetration_depth])

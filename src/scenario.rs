@@ -143,6 +143,38 @@ pub struct Discretisation {
     /// the strain energy that of the sub-cells integrated one by one, 0 is plain SNNI.
     #[serde(default = "default_beta")]
     pub beta: f64,
+    /// What the shape functions do where the neighbours of a point stop resolving the linear
+    /// basis during the run (material torn apart, a fragment flying off).
+    #[serde(default)]
+    pub unresolved_basis: UnresolvedBasis,
+}
+
+/// What the RK shape functions do at a point whose moment matrix no longer resolves the
+/// linear basis: singular (fewer than four covering nodes, or all of them coplanar) or with a
+/// 1-norm condition number past a limit. The initial configuration is always held to
+/// [`UnresolvedBasis::Refuse`]: there, an unresolved point means a support too small for
+/// the lattice, not a separation.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub enum UnresolvedBasis {
+    /// Stop the run with an error naming the node, past the condition number
+    /// [`crate::shape::MAX_CONDITION`].
+    #[default]
+    Refuse,
+    /// Use the constant basis there (Shepard functions `Psi_I = phi_I / sum_J phi_J`, which
+    /// still form a partition of unity, so a rigid translation strains nothing), past the
+    /// condition number `max_condition`; a point that no support covers gets no function.
+    /// This is how material separates: a node whose neighbours have moved beyond its
+    /// support keeps only a constant approximation, and a node left alone is a free
+    /// particle. Near-singular linear bases are what fling the nodes of a torn sheet off;
+    /// `max_condition` of about 1e3 is what the perforation scenario needs (a corner of a
+    /// regular lattice reaches about 1.7e3, so it, too, falls back there). Smoothed
+    /// schemes only (not `Dni`, whose direct gradients have no constant-basis form here).
+    ConstantBasis {
+        /// Largest 1-norm condition number of the moment matrix at which the linear basis
+        /// is kept (> 1).
+        max_condition: f64,
+    },
 }
 
 /// `beta = 1`: the nodal strain energy equals the sum of the sub-cell energies (Puso et al.
@@ -387,6 +419,12 @@ fn numbers(s: &Scenario) -> Vec<(String, f64)> {
             s.discretisation.support,
         ),
     ];
+    if let UnresolvedBasis::ConstantBasis { max_condition } = s.discretisation.unresolved_basis {
+        out.push((
+            "discretisation.unresolved_basis.max_condition".to_string(),
+            max_condition,
+        ));
+    }
     for (j, b) in s.boundaries.iter().enumerate() {
         match *b {
             Boundary::RigidPlane { point, normal } => {
@@ -519,6 +557,27 @@ impl Scenario {
                 "discretisation.beta",
                 format!("MSNNI stabilisation factor must lie in [0, 1], got {beta}"),
             ));
+        }
+        if let UnresolvedBasis::ConstantBasis { max_condition } =
+            self.discretisation.unresolved_basis
+        {
+            let field = "discretisation.unresolved_basis";
+            if !(max_condition > 1.0 && max_condition <= crate::shape::MAX_CONDITION) {
+                return Err(Problem::new(
+                    format!("{field}.max_condition"),
+                    format!(
+                        "condition limit must lie in (1, {:e}], got {max_condition}",
+                        crate::shape::MAX_CONDITION
+                    ),
+                ));
+            }
+            if self.discretisation.integration == IntegrationKind::Dni {
+                return Err(Problem::new(
+                    field,
+                    "the constant-basis fallback needs a smoothed scheme (Snni, Nsni, Msnni \
+                     or their Vc forms); Dni's direct gradients have none",
+                ));
+            }
         }
         let mut normals = Vec::with_capacity(self.boundaries.len());
         for (j, b) in self.boundaries.iter().enumerate() {

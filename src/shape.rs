@@ -16,11 +16,17 @@
 //! With `b(x) = M(x)^-1 H(0)` (M is symmetric), `Psi_I = b . H_I phi_I` and the direct
 //! gradient follows from `d b = -M^-1 (d M) b`:
 //! `d_k Psi_I = (d_k b . H_I) phi_I + b . (d_k H_I) phi_I + (b . H_I) d_k phi_I`.
+//!
+//! Where the neighbours of a point do not resolve the linear basis (fewer than four cover
+//! it, they are coplanar, or the condition number of `M` passes a limit) the functions are
+//! refused, or, with [`UnresolvedBasis::ConstantBasis`] (the smoothed schemes' values only),
+//! built on the constant basis `H = [1]`: Shepard functions `Psi_I = phi_I / sum_J phi_J`
+//! (Shepard 1968), which reproduce constants, so a rigid translation still strains nothing.
 
 use glam::{DMat4, DVec3, DVec4};
 
 use crate::kernel::Kernel;
-use crate::scenario::KernelKind;
+use crate::scenario::{KernelKind, UnresolvedBasis};
 
 /// Largest accepted 1-norm condition number of the moment matrix. Past it the linear basis
 /// is not resolved by the neighbours (too few, or nearly coplanar) and the shape functions
@@ -69,8 +75,14 @@ fn norm1(m: &DMat4) -> f64 {
         .fold(0.0, f64::max)
 }
 
-/// Invert the moment matrix, refusing singular or ill-conditioned ones.
-fn invert(m: &DMat4, point: DVec3, covering_nodes: usize) -> Result<DMat4, SingularMoment> {
+/// Invert the moment matrix, refusing singular ones and those whose condition number passes
+/// `max_condition`.
+fn invert(
+    m: &DMat4,
+    point: DVec3,
+    covering_nodes: usize,
+    max_condition: f64,
+) -> Result<DMat4, SingularMoment> {
     let det = m.determinant();
     let fail = |condition| SingularMoment {
         point,
@@ -83,7 +95,7 @@ fn invert(m: &DMat4, point: DVec3, covering_nodes: usize) -> Result<DMat4, Singu
     }
     let inv = m.inverse();
     let condition = norm1(m) * norm1(&inv);
-    if condition.is_nan() || condition > MAX_CONDITION {
+    if condition.is_nan() || condition > max_condition {
         return Err(fail(condition));
     }
     Ok(inv)
@@ -101,7 +113,14 @@ pub fn values(
     let mut separations = Separations::default();
     separations.fill(x, nodes, positions);
     let mut padded = vec![0.0; separations.padded_len()];
-    values_at_offset(x, DVec3::ZERO, &separations, kernel, &mut padded)?;
+    values_at_offset(
+        x,
+        DVec3::ZERO,
+        &separations,
+        kernel,
+        UnresolvedBasis::Refuse,
+        &mut padded,
+    )?;
     values[..nodes.len()].copy_from_slice(&padded[..nodes.len()]);
     Ok(())
 }
@@ -163,6 +182,10 @@ pub struct Correction {
     pub constant: f64,
     /// Coefficient of the separation (1/m).
     pub linear: DVec3,
+    /// Whether the point fell back to the constant basis ([`UnresolvedBasis::ConstantBasis`]):
+    /// then `linear` is zero and `constant = 1 / sum_k phi_k` (zero where no support covers
+    /// the point).
+    pub constant_basis: bool,
 }
 
 impl Correction {
@@ -177,16 +200,18 @@ impl Correction {
 /// candidate nodes from a reference point `x_0` (the node whose smoothing cell is being
 /// integrated). Evaluating several points about one node this way reads the node positions
 /// once. `x` is only used to name the point in an error. `values` must hold
-/// [`Separations::padded_len`] entries.
+/// [`Separations::padded_len`] entries. `unresolved` says what to do where the neighbours
+/// do not resolve the linear basis.
 #[inline]
 pub fn values_at_offset(
     x: DVec3,
     offset: DVec3,
     separations: &Separations,
     kernel: &Kernel,
+    unresolved: UnresolvedBasis,
     values: &mut [f64],
-) -> Result<(), SingularMoment> {
-    let c = correction_at_offset(x, offset, separations, kernel, values)?;
+) -> Result<Correction, SingularMoment> {
+    let c = correction_at_offset(x, offset, separations, kernel, unresolved, values)?;
     let n = values.len();
     let (sx, sy, sz) = (
         &separations.x[..n],
@@ -196,7 +221,7 @@ pub fn values_at_offset(
     for k in 0..n {
         values[k] *= c.factor(sx[k], sy[k], sz[k]);
     }
-    Ok(())
+    Ok(c)
 }
 
 /// Kernel values `phi_k` at `x = x_0 + offset` (written to `kernel_values`, which must hold
@@ -210,6 +235,7 @@ pub fn correction_at_offset(
     offset: DVec3,
     separations: &Separations,
     kernel: &Kernel,
+    unresolved: UnresolvedBasis,
     kernel_values: &mut [f64],
 ) -> Result<Correction, SingularMoment> {
     match kernel.kind {
@@ -219,6 +245,7 @@ pub fn correction_at_offset(
             offset,
             separations,
             kernel.radius,
+            unresolved,
             kernel_values,
         ),
         KernelKind::QuarticBSpline => correction_at_offset_with(
@@ -227,6 +254,7 @@ pub fn correction_at_offset(
             offset,
             separations,
             kernel.radius,
+            unresolved,
             kernel_values,
         ),
     }
@@ -241,6 +269,7 @@ fn correction_at_offset_with(
     offset: DVec3,
     separations: &Separations,
     radius: f64,
+    unresolved: UnresolvedBasis,
     values: &mut [f64],
 ) -> Result<Correction, SingularMoment> {
     let inv_a = 1.0 / radius;
@@ -301,10 +330,27 @@ fn correction_at_offset_with(
         DVec4::new(m02, m12, m22, m23),
         DVec4::new(m03, m13, m23, m33),
     );
-    let b = invert(&m, x, covering)?.x_axis * DVec4::new(1.0, inv_a, inv_a, inv_a);
+    let max_condition = match unresolved {
+        UnresolvedBasis::Refuse => MAX_CONDITION,
+        UnresolvedBasis::ConstantBasis { max_condition } => max_condition,
+    };
+    let inv = match (invert(&m, x, covering, max_condition), unresolved) {
+        (Ok(inv), _) => inv,
+        (Err(e), UnresolvedBasis::Refuse) => return Err(e),
+        // Shepard functions: the constant basis' moment matrix is `m00` alone.
+        (Err(_), UnresolvedBasis::ConstantBasis { .. }) => {
+            return Ok(Correction {
+                constant: if m00 > 0.0 { 1.0 / m00 } else { 0.0 },
+                linear: DVec3::ZERO,
+                constant_basis: true,
+            })
+        }
+    };
+    let b = inv.x_axis * DVec4::new(1.0, inv_a, inv_a, inv_a);
     Ok(Correction {
         constant: b.x + b.y * offset.x + b.z * offset.y + b.w * offset.z,
         linear: DVec3::new(b.y, b.z, b.w),
+        constant_basis: false,
     })
 }
 
@@ -424,7 +470,7 @@ fn gradients_with(
     let total =
         |s: &[[f64; LANES]; 10]| -> [f64; 10] { std::array::from_fn(|i| s[i].iter().sum()) };
     let m = symmetric(&total(&sums[0]));
-    let inv = invert(&m, x, covering)?;
+    let inv = invert(&m, x, covering, MAX_CONDITION)?;
     let b = inv.x_axis;
     let m0 = m.x_axis;
     let db: [DVec4; 3] = std::array::from_fn(|d| {

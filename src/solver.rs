@@ -30,7 +30,7 @@ use crate::material::deviatoric;
 use crate::neighbours::{NeighbourList, SearchGroup, VerletSearch};
 use crate::particles::{Body, Particles};
 use crate::scatter::{Scatter, TASKS};
-use crate::scenario::{Boundary, Discretisation, Motion, Scenario};
+use crate::scenario::{Boundary, Discretisation, Motion, Scenario, UnresolvedBasis};
 
 /// The stages of one step, in the order they run (DESIGN.md §2).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -194,7 +194,67 @@ pub enum StepError {
         /// The failure.
         cause: crate::shape::SingularMoment,
     },
+    /// A node moves faster than [`RUNAWAY_FACTOR`] times the fastest signal of the scenario:
+    /// finite, but no longer physics.
+    #[error(
+        "speed {speed:.3e} m/s at step {step} (t = {time:.6e} s) in body '{body}', particle \
+         {particle} (global node {node}) is more than {RUNAWAY_FACTOR} times the fastest \
+         signal of the scenario (initial speed plus elastic wave speed, {signal:.1} m/s): the \
+         run has gone unstable"
+    )]
+    Runaway {
+        /// Step number.
+        step: u64,
+        /// Simulated time (s).
+        time: f64,
+        /// The node's speed (m/s).
+        speed: f64,
+        /// The fastest signal (m/s).
+        signal: f64,
+        /// Body name.
+        body: String,
+        /// Index within the body.
+        particle: usize,
+        /// Global node index.
+        node: usize,
+    },
+    /// The stable step fell below [`MIN_TIME_STEP_RATIO`] of the first one: the run has
+    /// become unstable (or a node is crushed to nothing) and would never reach its end time.
+    #[error(
+        "stable time step {dt:.3e} s at step {step} (t = {time:.6e} s) is below \
+         {MIN_TIME_STEP_RATIO:e} of the first step {initial:.3e} s; the step is set by body \
+         '{body}', particle {particle} (global node {node}), whose volume is {volume_ratio:.3e} \
+         of its initial volume: the run has gone unstable"
+    )]
+    TimeStepCollapse {
+        /// Step number.
+        step: u64,
+        /// Simulated time (s).
+        time: f64,
+        /// The stable step (s).
+        dt: f64,
+        /// The first step (s).
+        initial: f64,
+        /// Body name.
+        body: String,
+        /// Index within the body.
+        particle: usize,
+        /// Global node index.
+        node: usize,
+        /// The node's volume over its initial volume.
+        volume_ratio: f64,
+    },
 }
+
+/// A node faster than this many times the fastest signal of the scenario (the largest
+/// initial speed plus the largest elastic wave speed) stops the run with
+/// [`StepError::Runaway`].
+pub const RUNAWAY_FACTOR: f64 = 10.0;
+
+/// Smallest accepted ratio of the stable time step to the first one (the role of LS-DYNA's
+/// `*CONTROL_TERMINATION` `DTMIN`): below it the run stops with
+/// [`StepError::TimeStepCollapse`] instead of crawling on.
+pub const MIN_TIME_STEP_RATIO: f64 = 1e-3;
 
 /// A simulation: particles, bodies, discretisation, boundaries, and the loop's state.
 #[derive(Clone, Debug)]
@@ -223,6 +283,14 @@ pub struct Simulation {
     pub stage_times: StageTimes,
     /// Kinetic energy at t = 0 (J).
     pub initial_kinetic: f64,
+    /// The stable time step at t = 0 (s).
+    pub initial_time_step: f64,
+    /// The fastest signal of the scenario (m/s): the largest initial speed plus the largest
+    /// elastic wave speed of any body at its initial density ([`RUNAWAY_FACTOR`]).
+    pub fastest_signal: f64,
+    /// The most nodes with a point on the constant basis in any one step so far
+    /// ([`UnresolvedBasis::ConstantBasis`]).
+    pub constant_basis_nodes_max: usize,
     /// Boundary points of the variationally consistent correction (empty for the other
     /// schemes).
     pub facets: BoundaryFacets,
@@ -315,6 +383,9 @@ impl Simulation {
             ledger: EnergyLedger::default(),
             stage_times: StageTimes::default(),
             initial_kinetic: 0.0,
+            initial_time_step: 0.0,
+            fastest_signal: 0.0,
+            constant_basis_nodes_max: 0,
             facets,
             stabilisation_stress: if kind.stabilised() {
                 vec![[DMat3::ZERO; 3]; particles_len]
@@ -337,7 +408,11 @@ impl Simulation {
             force: Vec::new(),
             force_scatter: Scatter::default(),
         };
-        sim.dt = sim.next_time_step();
+        sim.initial_time_step = sim.stable_time_step();
+        sim.dt = sim
+            .next_time_step()
+            .expect("the first step is its own reference");
+        sim.fastest_signal = sim.fastest_signal();
         sim.initial_kinetic = sim.energies().kinetic;
         sim
     }
@@ -370,10 +445,17 @@ impl Simulation {
 
     /// Build the neighbour lists and shape functions of the initial configuration, so that a
     /// discretisation that cannot work (a support too small for the lattice, a body one layer
-    /// thick) is reported before anything runs. The state is not changed.
+    /// thick) is reported before anything runs: the moment matrices are held to
+    /// [`UnresolvedBasis::Refuse`] whatever the scenario says. The state is not changed.
     pub fn check_initial_discretisation(&mut self) -> Result<(), StepError> {
         self.rebuild_neighbours();
-        self.build_shape_functions()
+        self.build_shape_functions(UnresolvedBasis::Refuse)
+    }
+
+    /// Nodes whose cell had a point on the constant basis in the last step
+    /// ([`UnresolvedBasis::ConstantBasis`]).
+    pub fn constant_basis_nodes(&self) -> usize {
+        self.operator.constant_basis_nodes
     }
 
     /// k-d tree candidate searches so far (the other steps filter the candidates).
@@ -387,14 +469,19 @@ impl Simulation {
         // Chokepoint before the search: a non-finite position must not reach the k-d tree.
         self.timed(Stage::Measure, Self::check_finite)?;
         self.timed(Stage::Neighbours, Self::rebuild_neighbours);
-        self.timed(Stage::ShapeFunctions, Self::build_shape_functions)?;
+        self.timed(Stage::ShapeFunctions, |s| {
+            s.build_shape_functions(s.discretisation.unresolved_basis)
+        })?;
+        self.constant_basis_nodes_max = self
+            .constant_basis_nodes_max
+            .max(self.operator.constant_basis_nodes);
         self.timed(Stage::Stress, Self::update_stress);
         self.timed(Stage::InternalForce, Self::internal_force);
         self.timed(Stage::Contact, |s| {
             s.contact.update(&s.particles, &s.bodies, s.dt)
         });
         let dt_previous = self.dt;
-        self.timed(Stage::TimeStep, |s| s.dt = s.next_time_step());
+        self.dt = self.timed(Stage::TimeStep, |s| s.next_time_step())?;
         self.timed(Stage::UpdateVelocity, |s| {
             s.update_velocity(0.5 * (dt_previous + s.dt))
         });
@@ -461,12 +548,14 @@ impl Simulation {
     }
 
     /// Stage 3: semi-Lagrangian RK shape functions at the evaluation points of the nodal
-    /// integration, reduced to the gradient operator aligned with the neighbour rows.
-    pub fn build_shape_functions(&mut self) -> Result<(), StepError> {
+    /// integration, reduced to the gradient operator aligned with the neighbour rows;
+    /// `unresolved` says what to do where the neighbours do not resolve the linear basis.
+    pub fn build_shape_functions(&mut self, unresolved: UnresolvedBasis) -> Result<(), StepError> {
         self.operator
             .build(
                 self.discretisation.integration,
                 self.discretisation.beta,
+                unresolved,
                 &self.particles,
                 &self.bodies,
                 &self.neighbours,
@@ -628,14 +717,41 @@ impl Simulation {
     }
 
     /// Stage 6: the stable step, shortened so as not to pass the end time (and so that the
-    /// velocity update, which uses it, stays consistent with the move that follows).
-    fn next_time_step(&self) -> f64 {
+    /// velocity update, which uses it, stays consistent with the move that follows);
+    /// [`StepError::TimeStepCollapse`] if the stable step has fallen below
+    /// [`MIN_TIME_STEP_RATIO`] of the first one (the shortening does not count).
+    fn next_time_step(&self) -> Result<f64, StepError> {
         let stable = self.stable_time_step();
+        if stable < MIN_TIME_STEP_RATIO * self.initial_time_step {
+            return Err(self.time_step_collapse(stable));
+        }
         let remaining = self.end_time - self.time;
-        if self.finished() {
+        Ok(if self.finished() {
             stable
         } else {
             stable.min(remaining)
+        })
+    }
+
+    /// The [`StepError::TimeStepCollapse`] of stable step `stable`, naming the node that
+    /// sets it.
+    fn time_step_collapse(&self, stable: f64) -> StepError {
+        let p = &self.particles;
+        let node = (0..p.len())
+            .map(|i| (self.node_time_step(i), i))
+            .fold((f64::INFINITY, 0), |a, b| if b.0 < a.0 { b } else { a })
+            .1;
+        let (body, particle) = self.locate(node);
+        let density = self.bodies[p.body[node] as usize].material.density;
+        StepError::TimeStepCollapse {
+            step: self.step,
+            time: self.time,
+            dt: stable,
+            initial: self.initial_time_step,
+            body: body.to_string(),
+            particle,
+            node,
+            volume_ratio: p.volume[node] * density / p.mass[node],
         }
     }
 
@@ -650,17 +766,20 @@ impl Simulation {
     /// stabilisation's stiffening ([`GradientOperator::stiffening`]).
     pub fn stable_time_step(&self) -> f64 {
         let p = &self.particles;
-        let bodies = &self.bodies;
-        let stiffening = &self.operator.stiffening;
         let min = (0..p.len())
             .into_par_iter()
-            .map(|i| {
-                let body = &bodies[p.body[i] as usize];
-                let c = body.material.wave_speed(p.mass[i] / p.volume[i]);
-                p.volume[i].cbrt() / (c * stiffening.get(i).copied().unwrap_or(1.0))
-            })
+            .map(|i| self.node_time_step(i))
             .reduce(|| f64::INFINITY, f64::min);
         self.cfl * min
+    }
+
+    /// Node `i`'s term of [`Self::stable_time_step`] before the Courant number (s).
+    fn node_time_step(&self, i: usize) -> f64 {
+        let p = &self.particles;
+        let body = &self.bodies[p.body[i] as usize];
+        let c = body.material.wave_speed(p.mass[i] / p.volume[i]);
+        let stiffening = self.operator.stiffening.get(i).copied().unwrap_or(1.0);
+        p.volume[i].cbrt() / (c * stiffening)
     }
 
     /// Stage 8: `v^{n+1/2} = v^{n-1/2} + dt (f^c + m g - f_int) / m` for the nodes of
@@ -789,18 +908,33 @@ impl Simulation {
     }
 
     /// Stage 9 (chokepoint, also run after the move): every position, velocity and stress
-    /// must be finite, and every volume finite and positive.
+    /// must be finite, every volume finite and positive, and no node faster than
+    /// [`RUNAWAY_FACTOR`] times the fastest signal.
     fn check_finite(&mut self) -> Result<(), StepError> {
         let p = &self.particles;
+        let limit = RUNAWAY_FACTOR * self.fastest_signal;
         let bad = (0..p.len()).into_par_iter().find_first(|&i| {
             !(p.position[i].is_finite()
                 && p.velocity[i].is_finite()
                 && p.stress[i].is_finite()
                 && p.volume[i].is_finite()
-                && p.volume[i] > 0.0)
+                && p.volume[i] > 0.0
+                && p.velocity[i].length_squared() <= limit * limit)
         });
         match bad {
             None => Ok(()),
+            Some(node) if p.velocity[node].is_finite() && p.velocity[node].length() > limit => {
+                let (body, particle) = self.locate(node);
+                Err(StepError::Runaway {
+                    step: self.step,
+                    time: self.time,
+                    speed: p.velocity[node].length(),
+                    signal: self.fastest_signal,
+                    body: body.to_string(),
+                    particle,
+                    node,
+                })
+            }
             Some(node) => {
                 let field = if !p.position[node].is_finite() {
                     "position"
@@ -943,5 +1077,23 @@ impl Simulation {
             *momentum = rigid_momenta(&self.particles, body.nodes.clone());
         }
         self.initial_kinetic = self.energies().kinetic;
+        self.fastest_signal = self.fastest_signal();
+    }
+
+    /// The largest node speed now plus the largest elastic wave speed of any body at its
+    /// initial density (m/s).
+    fn fastest_signal(&self) -> f64 {
+        let speed = self
+            .particles
+            .velocity
+            .iter()
+            .map(|v| v.length())
+            .fold(0.0, f64::max);
+        let wave = self
+            .bodies
+            .iter()
+            .map(|b| b.material.wave_speed(b.material.density))
+            .fold(0.0, f64::max);
+        speed + wave
     }
 }

@@ -139,6 +139,72 @@ fn non_finite_state_stops_the_run_naming_the_particle() {
     assert!(written.contains("\"failed\"") && written.contains("particle 1234"));
 }
 
+/// A run whose stable step collapses stops at once, naming the node that sets the step,
+/// instead of crawling on for hours: here one node's mass is cut 1e8-fold, which shortens its
+/// step 1e4-fold (`dt ~ V^(1/3) sqrt(rho / (K + 4G/3))`).
+#[test]
+fn collapsing_time_step_stops_the_run_naming_the_particle() {
+    let scenario = load(Path::new("scenarios/taylor_bar_coarse.ron"), &[]).unwrap();
+    let mut sim = Simulation::new(&scenario);
+    sim.particles.mass[1234] *= 1e-8;
+    let options = RunOptions {
+        out_dir: None,
+        quiet: true,
+    };
+    match run_simulation(sim, &scenario, &options) {
+        Err(RunError::Step { error, summary }) => {
+            match &error {
+                StepError::TimeStepCollapse {
+                    body,
+                    particle,
+                    step,
+                    dt,
+                    initial,
+                    ..
+                } => {
+                    assert_eq!((body.as_str(), *particle, *step), ("bar", 1234, 1));
+                    assert!(dt / initial < 1e-3, "{dt} {initial}");
+                }
+                other => panic!("unexpected error {other}"),
+            }
+            assert!(error.to_string().contains("particle 1234"), "{error}");
+            assert_eq!(summary.status, "failed");
+        }
+        other => panic!("expected a failure, got {other:?}"),
+    }
+}
+
+/// A node flung off far faster than anything in the scenario can move (here one node of the
+/// coarse Taylor bar given 1e6 m/s) stops the run at once, naming it, instead of the run
+/// going on with finite nonsense.
+#[test]
+fn runaway_node_stops_the_run_naming_the_particle() {
+    let scenario = load(Path::new("scenarios/taylor_bar_coarse.ron"), &[]).unwrap();
+    let mut sim = Simulation::new(&scenario);
+    sim.particles.velocity[1234] = glam::DVec3::new(1e6, 0.0, 0.0);
+    let options = RunOptions {
+        out_dir: None,
+        quiet: true,
+    };
+    match run_simulation(sim, &scenario, &options) {
+        Err(RunError::Step { error, .. }) => match &error {
+            StepError::Runaway {
+                body,
+                particle,
+                step,
+                signal,
+                ..
+            } => {
+                assert_eq!((body.as_str(), *particle, *step), ("bar", 1234, 1));
+                // The 373 m/s impact plus the aluminium's elastic wave speed.
+                assert!(*signal > 5000.0 && *signal < 7000.0, "{signal}");
+            }
+            other => panic!("unexpected error {other}"),
+        },
+        other => panic!("expected a failure, got {other:?}"),
+    }
+}
+
 /// A body one layer thick cannot carry a 3-D linear basis: `check` says so up front,
 /// naming the support, instead of the run failing at its first step.
 #[test]

@@ -14,7 +14,7 @@
 
 use glam::{DMat3, DVec3};
 use slrkpm::integration::nodal_strain_energies;
-use slrkpm::scenario::{parse_str, IntegrationKind};
+use slrkpm::scenario::{parse_str, IntegrationKind, UnresolvedBasis};
 use slrkpm::solver::Simulation;
 
 const ALL: [IntegrationKind; 7] = [
@@ -64,7 +64,8 @@ fn jittered_box(integration: IntegrationKind, size: DVec3, jitter: f64) -> Simul
             * (2.0 * jitter * 1e-3);
     }
     sim.rebuild_neighbours();
-    sim.build_shape_functions().expect("shape functions build");
+    sim.build_shape_functions(UnresolvedBasis::Refuse)
+        .expect("shape functions build");
     sim
 }
 

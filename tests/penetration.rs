@@ -1,12 +1,38 @@
-//! The coarse penetration scenario (`scenarios/penetration_coarse.ron`, 8,480 target nodes)
-//! against the cavity-expansion model (DESIGN.md §3; Forrestal & Luk 1988 form): a rigid
-//! steel rod, L/D = 3 with a hemispherical nose, into thick 6061-T6511-like aluminium at
-//! 600 m/s, where the model predicts P/D = 2.74.
+//! The coarse penetration and perforation scenarios (`scenarios/penetration_coarse.ron`,
+//! `scenarios/perforation_coarse.ron`) against the cavity-expansion model (DESIGN.md §3;
+//! Forrestal & Luk 1988 form): a rigid steel rod, L/D = 3 with a hemispherical nose, into
+//! thick 6061-T6511-like aluminium at 600 m/s, where the model predicts P/D = 2.74, and
+//! through a plate of it one diameter thick at 900 m/s.
 
 use std::path::Path;
 
-use slrkpm::run::{run, RunOptions};
+use slrkpm::run::{run, PenetrationSummary, RunOptions, Summary};
 use slrkpm::scenario::load;
+
+/// Run a scenario of `scenarios/` to its end, with no output files.
+fn run_scenario(file: &str) -> Summary {
+    let scenario = load(&Path::new("scenarios").join(file), &[]).expect("valid scenario");
+    let options = RunOptions {
+        out_dir: None,
+        quiet: true,
+    };
+    run(&scenario, &options)
+        .unwrap_or_else(|e| panic!("{file} runs through: {e}"))
+        .summary
+}
+
+/// The rod's velocity never rises by more than 1 % of the striking velocity from one record
+/// to the next: contact only brakes it.
+fn assert_rod_only_slows(p: &PenetrationSummary) {
+    for w in p.history.windows(2) {
+        assert!(
+            w[1][1] <= w[0][1] + 0.01 * p.striking_velocity_m_s,
+            "the rod sped up: {:?} -> {:?}",
+            w[0],
+            w[1]
+        );
+    }
+}
 
 /// The rod comes to rest at a depth within 15 % of the cavity-expansion prediction (the
 /// issue's target; the model neglects the entry phase and the target's finite size, and this
@@ -17,14 +43,7 @@ use slrkpm::scenario::load;
 /// closes within 2 %.
 #[test]
 fn coarse_rigid_penetration_against_cavity_expansion() {
-    let scenario =
-        load(Path::new("scenarios/penetration_coarse.ron"), &[]).expect("valid scenario");
-    let options = RunOptions {
-        out_dir: None,
-        quiet: true,
-    };
-    let result = run(&scenario, &options).expect("the coarse penetration runs through");
-    let s = &result.summary;
+    let s = &run_scenario("penetration_coarse.ron");
     let p = s.penetration.as_ref().expect("a penetration summary");
     let depth = p.depth_over_diameter.unwrap();
     let model = p.cavity_expansion_depth_over_diameter.unwrap();
@@ -39,14 +58,53 @@ fn coarse_rigid_penetration_against_cavity_expansion() {
     );
     assert_eq!(s.status, "completed");
     assert!((depth / model - 1.0).abs() < 0.15, "{depth} vs {model}");
-    for w in p.history.windows(2) {
-        assert!(
-            w[1][1] <= w[0][1] + 0.01 * p.striking_velocity_m_s,
-            "the rod sped up: {:?} -> {:?}",
-            w[0],
-            w[1]
-        );
-    }
+    assert_rod_only_slows(p);
     assert!(p.residual_velocity_m_s.abs() < 0.1 * p.striking_velocity_m_s);
+    assert!(s.energy.relative_error.abs() < 0.02);
+}
+
+/// The coarse perforation scenario (`scenarios/perforation_coarse.ron`, 3,280 plate nodes):
+/// the rigid rod at 900 m/s through a free plate one diameter thick. With no damage model,
+/// the plate separates where its nodes leave each other's supports (the constant-basis
+/// fallback, [`slrkpm::scenario::UnresolvedBasis`]), and the rod leaves with a steady
+/// residual velocity:
+/// - it has passed the plate's rear face, touches nothing at the end, and its velocity no
+///   longer changes (the last five records agree to 0.1 %);
+/// - it only slows down on the way (as in the penetration test);
+/// - the residual velocity lies within 10 % of the thick-target cavity-expansion resistance
+///   integrated over the plate thickness (DESIGN.md §3 model; it neglects the entry and exit
+///   phases and the bulging of the free rear face; measured at 2 mm +1.9 %, and the finer
+///   runs of the README "Validation: perforation" table, converging, +7.5 % at 1.25 mm and
+///   +8.6 % at 1 mm);
+/// - the energy balance, with the contact work, closes within 2 %.
+#[test]
+fn coarse_rigid_perforation_leaves_with_a_steady_residual_velocity() {
+    let s = &run_scenario("perforation_coarse.ron");
+    let p = s.penetration.as_ref().expect("a penetration summary");
+    let model = p.cavity_expansion_residual_velocity_m_s.unwrap();
+    let residual = p.residual_velocity_m_s;
+    println!(
+        "residual velocity {residual:.1} m/s against {model:.1} from thick-target cavity \
+         expansion over the plate ({:+.1} %), energy balance {:.3} %, {} steps, {} nodes on \
+         the constant basis at the end (at most {})",
+        100.0 * (residual / model - 1.0),
+        100.0 * s.energy.relative_error,
+        s.steps,
+        s.constant_basis_nodes,
+        s.constant_basis_nodes_max
+    );
+    assert_eq!(s.status, "completed");
+    assert!(p.perforated, "depth {} m", p.depth_m);
+    assert_eq!(s.contact_pairs, 0);
+    let last: Vec<f64> = p.history.iter().rev().take(5).map(|h| h[1]).collect();
+    for v in &last {
+        assert!((v / residual - 1.0).abs() < 1e-3, "{last:?}");
+    }
+    assert_rod_only_slows(p);
+    assert!(residual < p.striking_velocity_m_s);
+    assert!(
+        (residual / model - 1.0).abs() < 0.10,
+        "{residual} vs {model}"
+    );
     assert!(s.energy.relative_error.abs() < 0.02);
 }

@@ -672,3 +672,46 @@ fn contact_settings_are_checked() {
         &["at least the nose radius"],
     );
 }
+
+/// The constant-basis fallback: read with its limit, default `Refuse`; a limit outside
+/// `(1, MAX_CONDITION]` and the direct scheme (whose direct gradients have no constant-basis
+/// form) are rejected.
+#[test]
+fn unresolved_basis_is_checked() {
+    let fallback = |integration: &str, limit: &str| {
+        with(
+            TAYLOR,
+            "integration: Snni)",
+            &format!(
+                "integration: {integration}, unresolved_basis: ConstantBasis(max_condition: \
+                 {limit}))"
+            ),
+        )
+    };
+    assert_eq!(
+        parse(TAYLOR).unwrap().discretisation.unresolved_basis,
+        UnresolvedBasis::Refuse
+    );
+    assert_eq!(
+        parse(&fallback("Snni", "1e3"))
+            .unwrap()
+            .discretisation
+            .unresolved_basis,
+        UnresolvedBasis::ConstantBasis { max_condition: 1e3 }
+    );
+    rejected(
+        &fallback("Snni", "0.5"),
+        "discretisation.unresolved_basis.max_condition",
+        &["(1, 1e10]", "0.5"],
+    );
+    rejected(
+        &fallback("Snni", "1e12"),
+        "discretisation.unresolved_basis.max_condition",
+        &["(1, 1e10]"],
+    );
+    rejected(
+        &fallback("Dni", "1e3"),
+        "discretisation.unresolved_basis",
+        &["smoothed scheme", "Dni"],
+    );
+}

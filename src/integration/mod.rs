@@ -37,7 +37,7 @@ use rayon::prelude::*;
 use crate::neighbours::{split_rows_mut, NeighbourList};
 use crate::particles::{Body, Particles};
 use crate::scatter::Scatter;
-use crate::scenario::IntegrationKind;
+use crate::scenario::{IntegrationKind, UnresolvedBasis};
 use crate::shape::{Hessian, Separations, SingularMoment};
 
 pub use vc::BoundaryFacets;
@@ -167,6 +167,9 @@ pub struct GradientOperator {
     /// Per node factor `s_L` on the stabilisation weights: 1, or less where the stiffening
     /// would exceed [`MAX_STIFFENING`]; empty unless stabilised.
     pub stabilisation_scale: Vec<f64>,
+    /// Nodes of the last build whose cell had a point on the constant basis
+    /// ([`UnresolvedBasis::ConstantBasis`]).
+    pub constant_basis_nodes: usize,
     facet_values: Vec<f64>,
     facet_offsets: Vec<usize>,
     boundary_scatter: Scatter<DVec3>,
@@ -187,19 +190,22 @@ impl GradientOperator {
     }
 
     /// Build the operators of scheme `kind` (MSNNI factor `beta`) for every node, aligned
-    /// with `neighbours.indices`; `facets` are the boundary points of the VC correction.
+    /// with `neighbours.indices`, with `unresolved` where the neighbours do not resolve the
+    /// linear basis; `facets` are the boundary points of the VC correction.
     #[allow(clippy::too_many_arguments)]
     pub fn build(
         &mut self,
         kind: IntegrationKind,
         beta: f64,
+        unresolved: UnresolvedBasis,
         particles: &Particles,
         bodies: &[Body],
         neighbours: &NeighbourList,
         facets: &BoundaryFacets,
     ) -> Result<(), ShapeFailure> {
-        node_operators(
+        self.constant_basis_nodes = node_operators(
             kind,
+            unresolved,
             particles,
             bodies,
             neighbours,
@@ -245,7 +251,7 @@ impl GradientOperator {
                 }));
         }
         if kind.variationally_consistent() {
-            vc::correct(self, particles, bodies, neighbours, facets)?;
+            vc::correct(self, unresolved, particles, bodies, neighbours, facets)?;
         } else {
             self.test.clear();
             self.boundary_integral.clear();
@@ -254,15 +260,17 @@ impl GradientOperator {
     }
 }
 
-/// The uncorrected trial gradients (and stabilisation operators) of every node.
+/// The uncorrected trial gradients (and stabilisation operators) of every node; returns the
+/// number of nodes with a point on the constant basis.
 fn node_operators(
     kind: IntegrationKind,
+    unresolved: UnresolvedBasis,
     particles: &Particles,
     bodies: &[Body],
     neighbours: &NeighbourList,
     gradients: &mut Vec<DVec3>,
     second: &mut Vec<Hessian>,
-) -> Result<(), ShapeFailure> {
+) -> Result<usize, ShapeFailure> {
     gradients.clear();
     gradients.resize(neighbours.pairs(), DVec3::ZERO);
     second.clear();
@@ -281,7 +289,7 @@ fn node_operators(
     rows.into_par_iter()
         .zip(second_rows)
         .enumerate()
-        .try_for_each_init(
+        .map_init(
             || (Vec::new(), Separations::default()),
             |(scratch, separations): &mut (Vec<f64>, Separations),
              (node, (row_gradients, row_second))| {
@@ -289,7 +297,7 @@ fn node_operators(
                 let row = neighbours.row(node);
                 if row.is_empty() {
                     // A rigid body's node: no approximation of its own.
-                    return Ok(());
+                    return Ok(0);
                 }
                 let x = particles.position[node];
                 let positions = &particles.position;
@@ -304,13 +312,15 @@ fn node_operators(
                         separations,
                         scratch,
                         row_gradients,
-                    ),
+                    )
+                    .map(|()| false),
                     (IntegrationKind::Nsni, Some(row_second)) => nsni::node_gradients(
                         x,
                         volume,
                         row,
                         positions,
                         kernel,
+                        unresolved,
                         separations,
                         scratch,
                         row_gradients,
@@ -322,15 +332,19 @@ fn node_operators(
                         row,
                         positions,
                         kernel,
+                        unresolved,
                         separations,
                         scratch,
                         row_gradients,
                         row_second,
                     ),
                 };
-                result.map_err(|cause| ShapeFailure { node, cause })
+                result
+                    .map(usize::from)
+                    .map_err(|cause| ShapeFailure { node, cause })
             },
         )
+        .try_reduce(|| 0, |a, b| Ok(a + b))
 }
 
 /// The discrete strain energy `a(u, u) / 2` of a displacement field `u` under the linear

@@ -32,11 +32,13 @@
 use glam::DVec3;
 
 use crate::kernel::Kernel;
+use crate::scenario::UnresolvedBasis;
 use crate::shape::{self, Hessian, Separations, SingularMoment};
 
 /// Smoothed gradients `grad~Psi_I(x_L)` of the cell of volume `volume` (to `gradients`) and
 /// implicit second derivatives `Psi_I^{∇∇}(x_L)` (to `second`) for the nodes `row` of node
-/// `L` at `x_node`; `values` is scratch.
+/// `L` at `x_node`; `values` is scratch. Returns whether a point of the cell fell back to
+/// the constant basis (`unresolved`).
 #[allow(clippy::too_many_arguments)]
 pub fn node_gradients(
     x_node: DVec3,
@@ -44,17 +46,19 @@ pub fn node_gradients(
     row: &[u32],
     positions: &[DVec3],
     kernel: &Kernel,
+    unresolved: UnresolvedBasis,
     separations: &mut Separations,
     values: &mut Vec<f64>,
     gradients: &mut [DVec3],
     second: &mut [Hessian],
-) -> Result<(), SingularMoment> {
-    super::snni::node_gradients(
+) -> Result<bool, SingularMoment> {
+    let constant_basis = super::snni::node_gradients(
         x_node,
         volume,
         row,
         positions,
         kernel,
+        unresolved,
         separations,
         values,
         gradients,
@@ -65,7 +69,7 @@ pub fn node_gradients(
     if shape::implicit_gradients_at(x_node, separations, kernel, None, second).is_err() {
         second.fill([0.0; 6]);
     }
-    Ok(())
+    Ok(constant_basis)
 }
 
 /// Second moments `M_Lk = V_L s_L^2 / 12` of the cubic nodal cell of volume `volume`.

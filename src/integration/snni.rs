@@ -15,6 +15,7 @@
 use glam::DVec3;
 
 use crate::kernel::Kernel;
+use crate::scenario::UnresolvedBasis;
 use crate::shape::{self, Hessian, Separations, SingularMoment};
 
 /// Search radius covering all six face points: `a + s_max / 2`.
@@ -28,6 +29,8 @@ pub fn search_radius(kernel_radius: f64, max_cell: f64) -> f64 {
 /// With `second` given, also the second differences across the cell,
 /// `c_Ik = [Psi_I(x_L + s/2 e_k) + Psi_I(x_L - s/2 e_k) - 2 Psi_I(x_L)] / s`, as the diagonal
 /// of `second` (the MSNNI sub-cell operator, see [`super::msnni`]).
+///
+/// Returns whether any of the points fell back to the constant basis (`unresolved`).
 #[allow(clippy::too_many_arguments)]
 pub fn node_gradients(
     x_node: DVec3,
@@ -35,11 +38,12 @@ pub fn node_gradients(
     row: &[u32],
     positions: &[DVec3],
     kernel: &Kernel,
+    unresolved: UnresolvedBasis,
     separations: &mut Separations,
     values: &mut Vec<f64>,
     gradients: &mut [DVec3],
     mut second: Option<&mut [Hessian]>,
-) -> Result<(), SingularMoment> {
+) -> Result<bool, SingularMoment> {
     let s = volume.cbrt();
     separations.fill(x_node, row, positions);
     gradients.fill(DVec3::ZERO);
@@ -50,9 +54,23 @@ pub fn node_gradients(
         &separations.y[..n],
         &separations.z[..n],
     );
+    let mut constant_basis = false;
+    // The RK correction at `x_node + offset`, noting a fall-back to the constant basis.
+    let mut correction = |offset: DVec3, values: &mut [f64]| {
+        let c = shape::correction_at_offset(
+            x_node + offset,
+            offset,
+            separations,
+            kernel,
+            unresolved,
+            values,
+        )?;
+        constant_basis |= c.constant_basis;
+        Ok(c)
+    };
     if let Some(second) = second.as_deref_mut() {
         // The centre value enters each axis' second difference twice, with weight -1/s.
-        let c = shape::correction_at_offset(x_node, DVec3::ZERO, separations, kernel, values)?;
+        let c = correction(DVec3::ZERO, values)?;
         for k in 0..n {
             let centre = -2.0 / s * values[k] * c.factor(sx[k], sy[k], sz[k]);
             second[k] = [centre, centre, centre, 0.0, 0.0, 0.0];
@@ -61,8 +79,7 @@ pub fn node_gradients(
     for (d, axis) in [DVec3::X, DVec3::Y, DVec3::Z].into_iter().enumerate() {
         for sign in [1.0, -1.0] {
             let offset = axis * (0.5 * s * sign);
-            let c =
-                shape::correction_at_offset(x_node + offset, offset, separations, kernel, values)?;
+            let c = correction(offset, values)?;
             // n_f A_f / V_L = ±e_axis / s; Psi_I(x_f) = phi_I c(r_I).
             let weight = axis * (sign / s);
             match second.as_deref_mut() {
@@ -81,5 +98,5 @@ pub fn node_gradients(
             }
         }
     }
-    Ok(())
+    Ok(constant_basis)
 }

@@ -34,6 +34,7 @@ use rayon::prelude::*;
 use super::{GradientOperator, ShapeFailure};
 use crate::neighbours::{split_rows_mut, NeighbourList};
 use crate::particles::{Body, Particles};
+use crate::scenario::UnresolvedBasis;
 use crate::shape::{self, Separations};
 
 /// Boundary points of the VC correction: per point, its node and current area vector.
@@ -85,9 +86,10 @@ impl BoundaryFacets {
 }
 
 /// Compute the boundary integrals and the corrected test gradients of `op` from its trial
-/// gradients.
+/// gradients; `unresolved` as for the trial gradients.
 pub(super) fn correct(
     op: &mut GradientOperator,
+    unresolved: UnresolvedBasis,
     particles: &Particles,
     bodies: &[Body],
     neighbours: &NeighbourList,
@@ -121,7 +123,7 @@ pub(super) fn correct(
             separations.fill(x_node, row, &particles.position);
             padded.resize(separations.padded_len(), 0.0);
             let kernel = &bodies[particles.body[node] as usize].kernel;
-            shape::values_at_offset(x_b, x_b - x_node, separations, kernel, padded)
+            shape::values_at_offset(x_b, x_b - x_node, separations, kernel, unresolved, padded)
                 .map_err(|cause| ShapeFailure { node, cause })?;
             values.copy_from_slice(&padded[..row.len()]);
             Ok(())
