@@ -26,7 +26,7 @@ work=$(mktemp -d "${TMPDIR:-/tmp}/slrkpm-recordings.XXXXXX")
 receiver=
 cleanup() {
     if [[ -n $receiver ]] && kill -0 "$receiver" 2>/dev/null; then
-        kill "$receiver" 2>/dev/null || true
+        kill -- -"$receiver" 2>/dev/null || true
         wait "$receiver" 2>/dev/null || true
     fi
     rm -rf "$work"
@@ -66,10 +66,16 @@ if grep -q "no Rerun viewer" "$work/live.err"; then
     cat "$work/live.err" >&2
     exit 1
 fi
-kill -INT "$receiver"
-for _ in $(seq 60); do
-    kill -0 "$receiver" 2>/dev/null || break
-    sleep 0.5
+# SIGINT first (a clean save), then SIGTERM to the receiver's process group: a shell started
+# in the background of a non-interactive one inherits SIGINT ignored, and no process can undo
+# that (the receiver then never stops and `wait` would block for ever); the receiver saves as
+# it goes, so either signal leaves the same content. SIGKILL if even that is ignored.
+for signal in INT TERM KILL; do
+    kill -"$signal" -- -"$receiver" 2>/dev/null || true
+    for _ in $(seq 20); do
+        kill -0 "$receiver" 2>/dev/null || break 2
+        sleep 0.5
+    done
 done
 wait "$receiver" 2>/dev/null || true
 receiver=
