@@ -246,8 +246,6 @@ impl CavityExpansion {
 mod tests {
     use super::*;
 
-    /// DESIGN.md §3: a steel rod (7850 kg/m^3) of L/D = 3 with a hemispherical nose into
-    /// 6061-T6511-like aluminium penetrates P/D ≈ 2.7 at 600 m/s and 4.9 at 900 m/s.
     /// The DESIGN.md §3 case: a steel rod (7850 kg/m^3) of L/D = 3 with a hemispherical
     /// nose into 6061-T6511-like aluminium.
     fn design_case() -> CavityExpansion {

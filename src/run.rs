@@ -170,8 +170,8 @@ pub struct PenetrationSummary {
     pub perforated: bool,
     /// The residual velocity of a rigid projectile through the thick-target
     /// cavity-expansion resistance over the target's thickness
-    /// ([`CavityExpansion::residual_velocity`], a reference for a plate, not a prediction; nosed rods
-    /// into cylinders or boxes only).
+    /// ([`CavityExpansion::residual_velocity`]: a reference for a plate, not a prediction;
+    /// nosed rods into cylinders or boxes only).
     pub cavity_expansion_residual_velocity_m_s: Option<f64>,
     /// `(time s, velocity along -z m/s, depth m)` at every recorded step.
     pub history: Vec<[f64; 3]>,

@@ -210,7 +210,7 @@ pub fn values_at_offset(
     kernel: &Kernel,
     unresolved: UnresolvedBasis,
     values: &mut [f64],
-) -> Result<Correction, SingularMoment> {
+) -> Result<(), SingularMoment> {
     let c = correction_at_offset(x, offset, separations, kernel, unresolved, values)?;
     let n = values.len();
     let (sx, sy, sz) = (
@@ -221,7 +221,7 @@ pub fn values_at_offset(
     for k in 0..n {
         values[k] *= c.factor(sx[k], sy[k], sz[k]);
     }
-    Ok(c)
+    Ok(())
 }
 
 /// Kernel values `phi_k` at `x = x_0 + offset` (written to `kernel_values`, which must hold

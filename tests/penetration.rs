@@ -95,6 +95,10 @@ fn coarse_rigid_perforation_leaves_with_a_steady_residual_velocity() {
     );
     assert_eq!(s.status, "completed");
     assert!(p.perforated, "depth {} m", p.depth_m);
+    assert!(
+        s.constant_basis_nodes_max > 0,
+        "the plate tore without any node falling back to the constant basis"
+    );
     assert_eq!(s.contact_pairs, 0);
     let last: Vec<f64> = p.history.iter().rev().take(5).map(|h| h[1]).collect();
     for v in &last {

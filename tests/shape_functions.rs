@@ -5,9 +5,10 @@
 //! 1996, seed eqs. 111–114).
 
 use glam::{DMat3, DVec3};
+use slrkpm::integration::snni;
 use slrkpm::kernel::Kernel;
-use slrkpm::scenario::KernelKind;
-use slrkpm::shape;
+use slrkpm::scenario::{KernelKind, UnresolvedBasis};
+use slrkpm::shape::{self, Separations};
 
 fn lcg(seed: &mut u64) -> f64 {
     *seed = seed
@@ -160,4 +161,75 @@ fn too_few_neighbours_is_an_error_naming_the_point() {
     let plane = vec![DVec3::ZERO, DVec3::X, DVec3::Y, DVec3::new(1.0, 1.0, 0.0)];
     let err = shape::values(DVec3::new(0.5, 0.5, 0.0), &all, &plane, &kernel, &mut v).unwrap_err();
     assert!(err.condition > shape::MAX_CONDITION);
+}
+
+/// The constant-basis fallback ([`UnresolvedBasis::ConstantBasis`]): where the linear basis
+/// is unresolved (three collinear nodes) the values are the Shepard functions
+/// `phi_I / sum_J phi_J`, a partition of unity; a point no support covers gets none; and
+/// where the linear basis is resolved the fallback changes nothing, bit for bit. The SNNI
+/// gradients of the sparse cloud still sum to zero, so a rigid translation strains nothing.
+#[test]
+fn constant_basis_fallback_is_shepard_where_the_linear_basis_is_unresolved() {
+    let fallback = UnresolvedBasis::ConstantBasis { max_condition: 1e3 };
+    let kernel = Kernel::new(KernelKind::CubicBSpline, 2.5);
+    let line = vec![DVec3::ZERO, DVec3::X, DVec3::X * 2.0];
+    let row: Vec<u32> = (0..3).collect();
+    let x = DVec3::new(1.0, 0.1, 0.0);
+    let mut separations = Separations::default();
+    separations.fill(x, &row, &line);
+    let mut values = vec![0.0; separations.padded_len()];
+    shape::values_at_offset(x, DVec3::ZERO, &separations, &kernel, fallback, &mut values)
+        .expect("the fallback builds functions");
+    let phi: Vec<f64> = line.iter().map(|&p| kernel.value(x - p)).collect();
+    let sum: f64 = phi.iter().sum();
+    for k in 0..3 {
+        assert!((values[k] - phi[k] / sum).abs() < 1e-15, "{values:?}");
+    }
+    assert!((values[..3].iter().sum::<f64>() - 1.0).abs() < 1e-15);
+
+    let far = DVec3::new(0.0, 10.0, 0.0);
+    separations.fill(far, &row, &line);
+    shape::values_at_offset(
+        far,
+        DVec3::ZERO,
+        &separations,
+        &kernel,
+        fallback,
+        &mut values,
+    )
+    .unwrap();
+    assert!(values[..3].iter().all(|&v| v == 0.0), "{values:?}");
+
+    let mut seed = 7;
+    let h = 1.0;
+    let cloud = jittered_cloud(h, &mut seed);
+    let kernel = Kernel::new(KernelKind::CubicBSpline, 2.5 * h);
+    let all: Vec<u32> = (0..cloud.len() as u32).collect();
+    let x = DVec3::splat(5.0 * h);
+    let mut refused = vec![0.0; cloud.len()];
+    shape::values(x, &all, &cloud, &kernel, &mut refused).unwrap();
+    separations.fill(x, &all, &cloud);
+    let mut kept = vec![0.0; separations.padded_len()];
+    shape::values_at_offset(x, DVec3::ZERO, &separations, &kernel, fallback, &mut kept).unwrap();
+    assert_eq!(&kept[..cloud.len()], &refused[..]);
+
+    let kernel = Kernel::new(KernelKind::CubicBSpline, 2.5);
+    let mut scratch = Vec::new();
+    let mut gradients = vec![DVec3::ZERO; 3];
+    let fell_back = snni::node_gradients(
+        DVec3::X,
+        1.0,
+        &row,
+        &line,
+        &kernel,
+        fallback,
+        &mut separations,
+        &mut scratch,
+        &mut gradients,
+        None,
+    )
+    .unwrap();
+    assert!(fell_back);
+    let total: DVec3 = gradients.iter().sum();
+    assert!(total.length() < 1e-15, "{gradients:?}");
 }
