@@ -260,6 +260,41 @@ pub fn correction_at_offset(
     }
 }
 
+/// The lane chunk of separations from `base`, scaled, `u = (x_0 - x_k + offset) / a`, and
+/// the kernel values there; `None` when the whole chunk lies outside the support. Rows are
+/// sorted by node index, so a chunk is a spatially compact run of nodes and often lies
+/// wholly outside: it then adds nothing.
+#[inline(always)]
+fn lane_kernel_values(
+    profile: &impl Fn(f64) -> f64,
+    separations: &Separations,
+    base: usize,
+    offset: DVec3,
+    inv_a: f64,
+) -> Option<([[f64; LANES]; 3], [f64; LANES])> {
+    let (sx, sy, sz) = (&separations.x, &separations.y, &separations.z);
+    let mut u = [0.0; LANES];
+    let mut v = [0.0; LANES];
+    let mut w = [0.0; LANES];
+    for l in 0..LANES {
+        u[l] = (sx[base + l] + offset.x) * inv_a;
+        v[l] = (sy[base + l] + offset.y) * inv_a;
+        w[l] = (sz[base + l] + offset.z) * inv_a;
+    }
+    let mut z2 = [0.0; LANES];
+    for l in 0..LANES {
+        z2[l] = u[l] * u[l] + v[l] * v[l] + w[l] * w[l];
+    }
+    if z2.iter().all(|&z| z >= 1.0) {
+        return None;
+    }
+    let mut phi = [0.0; LANES];
+    for l in 0..LANES {
+        phi[l] = profile(z2[l].sqrt());
+    }
+    Some(([u, v, w], phi))
+}
+
 /// [`correction_at_offset`] for one kernel profile `w(z)`, monomorphised so that the loop is
 /// branch-free (nodes outside the support get `w = 0` and add nothing).
 #[inline(always)]
@@ -274,7 +309,6 @@ fn correction_at_offset_with(
 ) -> Result<Correction, SingularMoment> {
     let inv_a = 1.0 / radius;
     let n = separations.padded_len();
-    let (sx, sy, sz) = (&separations.x, &separations.y, &separations.z);
     let values = &mut values[..n];
     // The ten distinct entries of the symmetric moment matrix in the scaled basis, summed in
     // `LANES` independent partial sums so that the loop vectorises without reassociating
@@ -282,28 +316,11 @@ fn correction_at_offset_with(
     let mut sums = [[0.0f64; LANES]; 10];
     let mut covering = [0usize; LANES];
     for base in (0..n).step_by(LANES) {
-        let mut u = [0.0; LANES];
-        let mut v = [0.0; LANES];
-        let mut w = [0.0; LANES];
-        for l in 0..LANES {
-            u[l] = (sx[base + l] + offset.x) * inv_a;
-            v[l] = (sy[base + l] + offset.y) * inv_a;
-            w[l] = (sz[base + l] + offset.z) * inv_a;
-        }
-        let mut z2 = [0.0; LANES];
-        for l in 0..LANES {
-            z2[l] = u[l] * u[l] + v[l] * v[l] + w[l] * w[l];
-        }
-        // Rows are sorted by node index, so a chunk is a spatially compact run of nodes and
-        // often lies wholly outside the support: it then adds nothing.
-        if z2.iter().all(|&z| z >= 1.0) {
+        let Some(([u, v, w], phi)) = lane_kernel_values(&profile, separations, base, offset, inv_a)
+        else {
             values[base..base + LANES].fill(0.0);
             continue;
-        }
-        let mut phi = [0.0; LANES];
-        for l in 0..LANES {
-            phi[l] = profile(z2[l].sqrt());
-        }
+        };
         for l in 0..LANES {
             let (pu, pv, pw) = (phi[l] * u[l], phi[l] * v[l], phi[l] * w[l]);
             sums[0][l] += phi[l];
@@ -500,21 +517,21 @@ const QUADRATIC_TERMS: usize = 10;
 /// Entries of the symmetric second-derivative operator, in the order `xx, yy, zz, xy, yz, zx`.
 pub type Hessian = [f64; 6];
 
-/// Implicit-gradient RK functions at the reference point `x` of `separations` (`x - x_k`),
-/// with a quadratic basis (seed eq. 35; Chen et al. 2004, Hillman & Chen 2015): weights
-/// `Psi_I^{∇α}(x)` with `sum_I Psi_I^{∇α}(x) p(x_I) = D^α p(x)` for every polynomial `p` of
-/// degree two, for the first derivatives (`first[k]`, when asked for) and the second
-/// derivatives (`second[k]`, [`Hessian`] order) of every real entry `k`.
+/// Implicit-gradient RK functions for the second derivatives at the reference point `x` of
+/// `separations` (`x - x_k`), with a quadratic basis (seed eq. 35; Chen et al. 2004,
+/// Hillman & Chen 2015): weights `Psi_I^{∇α}(x)` with `sum_I Psi_I^{∇α}(x) p(x_I) = D^α
+/// p(x)` for every polynomial `p` of degree two and every second derivative `α`, written to
+/// `second[k]` ([`Hessian`] order) for every real entry `k`. `kernel_values` is scratch.
 ///
 /// With `Q(u) = [1, u_x, u_y, u_z, u_x²/2, u_y²/2, u_z²/2, u_x u_y, u_y u_z, u_z u_x]`,
 /// `u = (x_I - x) / a`, Taylor's theorem gives `p(x_I) = sum_β a^|β| Q_β(u_I) D^β p(x)`, so
-/// `Psi_I^{∇α} = a^-|α| (M^-1 e_α) . Q(u_I) phi_I` with `M = sum_I Q Q^T phi_I`. Only the
+/// `Psi_I^{∇α} = a^-2 (M^-1 e_α) . Q(u_I) phi_I` with `M = sum_I Q Q^T phi_I`. Only the
 /// moment matrix at `x` is formed: no derivative of it, and no derivative of the kernel.
 pub fn implicit_gradients_at(
     x: DVec3,
     separations: &Separations,
     kernel: &Kernel,
-    first: Option<&mut [DVec3]>,
+    kernel_values: &mut Vec<f64>,
     second: &mut [Hessian],
 ) -> Result<(), SingularMoment> {
     match kernel.kind {
@@ -523,7 +540,7 @@ pub fn implicit_gradients_at(
             x,
             separations,
             kernel.radius,
-            first,
+            kernel_values,
             second,
         ),
         KernelKind::QuarticBSpline => implicit_gradients_with(
@@ -531,7 +548,7 @@ pub fn implicit_gradients_at(
             x,
             separations,
             kernel.radius,
-            first,
+            kernel_values,
             second,
         ),
     }
@@ -561,7 +578,7 @@ fn implicit_gradients_with(
     x: DVec3,
     separations: &Separations,
     radius: f64,
-    mut first: Option<&mut [DVec3]>,
+    phi: &mut Vec<f64>,
     second: &mut [Hessian],
 ) -> Result<(), SingularMoment> {
     const T: usize = QUADRATIC_TERMS;
@@ -569,19 +586,23 @@ fn implicit_gradients_with(
     let n = separations.len;
     let (sx, sy, sz) = (&separations.x, &separations.y, &separations.z);
     // `u = (x_k - x) / a` is minus the stored separation, scaled.
-    let sample = |k: usize| {
-        let (u, v, w) = (-sx[k] * inv_a, -sy[k] * inv_a, -sz[k] * inv_a);
-        let phi = profile((u * u + v * v + w * w).sqrt());
-        (quadratic_basis(u, v, w), phi)
-    };
+    let basis = |k: usize| quadratic_basis(-sx[k] * inv_a, -sy[k] * inv_a, -sz[k] * inv_a);
+    // Kernel values in lanes (branch-free), once; the sums skip the nodes they are zero at.
+    phi.clear();
+    phi.resize(separations.padded_len(), 0.0);
+    for base in (0..n).step_by(LANES) {
+        if let Some((_, w)) = lane_kernel_values(&profile, separations, base, DVec3::ZERO, inv_a) {
+            phi[base..base + LANES].copy_from_slice(&w);
+        }
+    }
     let mut m = [[0.0f64; T]; T];
     let mut covering = 0usize;
-    for k in 0..n {
-        let (q, phi) = sample(k);
+    for (k, &phi) in phi[..n].iter().enumerate() {
         if phi == 0.0 {
             continue;
         }
         covering += 1;
+        let q = basis(k);
         for i in 0..T {
             let qi = q[i] * phi;
             for j in i..T {
@@ -607,32 +628,19 @@ fn implicit_gradients_with(
             basis_terms: T,
         });
     };
-    // Columns of M^-1 for the derivatives (M is symmetric, so rows will do), scaled by a^-|α|.
+    // Columns of M^-1 for the second derivatives (M is symmetric, so rows will do), scaled
+    // by a^-2.
     let inv_a2 = inv_a * inv_a;
-    let row = |i: usize, scale: f64| -> [f64; T] { std::array::from_fn(|j| inv[i][j] * scale) };
-    let d1 = [row(1, inv_a), row(2, inv_a), row(3, inv_a)];
-    let d2 = [
-        row(4, inv_a2),
-        row(5, inv_a2),
-        row(6, inv_a2),
-        row(7, inv_a2),
-        row(8, inv_a2),
-        row(9, inv_a2),
-    ];
+    let d2: [[f64; T]; 6] =
+        std::array::from_fn(|m| std::array::from_fn(|j| inv[4 + m][j] * inv_a2));
     let dot = |b: &[f64; T], q: &[f64; T]| -> f64 { b.iter().zip(q).map(|(b, q)| b * q).sum() };
-    for k in 0..n {
-        let (q, phi) = sample(k);
-        if phi == 0.0 {
-            if let Some(first) = first.as_deref_mut() {
-                first[k] = DVec3::ZERO;
-            }
-            second[k] = [0.0; 6];
-            continue;
-        }
-        if let Some(first) = first.as_deref_mut() {
-            first[k] = DVec3::new(dot(&d1[0], &q), dot(&d1[1], &q), dot(&d1[2], &q)) * phi;
-        }
-        second[k] = std::array::from_fn(|m| dot(&d2[m], &q) * phi);
+    for (k, (s, &phi)) in second.iter_mut().zip(&phi[..n]).enumerate() {
+        *s = if phi == 0.0 {
+            [0.0; 6]
+        } else {
+            let q = basis(k);
+            std::array::from_fn(|m| dot(&d2[m], &q) * phi)
+        };
     }
     Ok(())
 }

@@ -233,3 +233,59 @@ fn constant_basis_fallback_is_shepard_where_the_linear_basis_is_unresolved() {
     let total: DVec3 = gradients.iter().sum();
     assert!(total.length() < 1e-15, "{gradients:?}");
 }
+
+/// The implicit second-derivative functions of NSNI (seed eq. 35) reproduce the second
+/// derivatives of every quadratic field, `sum_I Psi_I^{∇∇}(x) p(x_I) = D^2 p`, and give zero
+/// for linear fields, on the jittered cloud at interior and boundary-layer points (where the
+/// quadratic basis is resolved), to 1e-11 relative to the largest entry of `D^2 p` (round-off
+/// of a 10×10 solve over ~100 terms of order one: measured 5e-14).
+#[test]
+fn implicit_second_derivatives_reproduce_quadratic_fields() {
+    let h = 1e-3;
+    let mut seed = 7;
+    let points = jittered_cloud(h, &mut seed);
+    let all: Vec<u32> = (0..points.len() as u32).collect();
+    // p(x) = c + b.x + x.A x / 2 with D^2 p = A, in units of the spacing.
+    let a = DMat3::from_cols(
+        DVec3::new(2.0, -0.7, 0.4),
+        DVec3::new(-0.7, -1.3, 0.9),
+        DVec3::new(0.4, 0.9, 0.6),
+    ) / (h * h);
+    let b = DVec3::new(0.3, -1.1, 0.8) / h;
+    let p = |x: DVec3| 0.25 + b.dot(x) + 0.5 * x.dot(a * x);
+    let expected = [
+        a.x_axis.x, a.y_axis.y, a.z_axis.z, a.y_axis.x, a.z_axis.y, a.x_axis.z,
+    ];
+    let scale = expected.iter().fold(0.0f64, |m, e| m.max(e.abs()));
+    for kind in [KernelKind::CubicBSpline, KernelKind::QuarticBSpline] {
+        let kernel = Kernel::new(kind, 2.8 * h);
+        let mut separations = Separations::default();
+        let mut values = Vec::new();
+        let mut second = vec![[0.0; 6]; all.len()];
+        for (where_, x) in evaluation_points(h).into_iter().take(4) {
+            separations.fill(x, &all, &points);
+            shape::implicit_gradients_at(x, &separations, &kernel, &mut values, &mut second)
+                .unwrap_or_else(|e| panic!("{kind:?} at {where_}: {e}"));
+            for (entry, want) in expected.iter().enumerate() {
+                let quadratic: f64 = second
+                    .iter()
+                    .zip(&points)
+                    .map(|(s, x)| s[entry] * p(*x))
+                    .sum();
+                let linear: f64 = second
+                    .iter()
+                    .zip(&points)
+                    .map(|(s, x)| s[entry] * (0.25 + b.dot(*x)))
+                    .sum();
+                assert!(
+                    (quadratic - want).abs() < 1e-11 * scale,
+                    "{kind:?} at {where_}, entry {entry}: {quadratic} against {want}"
+                );
+                assert!(
+                    linear.abs() < 1e-11 * scale,
+                    "{kind:?} at {where_}, entry {entry}: {linear} for a linear field"
+                );
+            }
+        }
+    }
+}

@@ -16,7 +16,8 @@
 //!   table sibling's value: VC-MSNNI for both stabilised schemes, SNNI for VC-SNNI.
 //!   VC-NSNI is unstable at the scenario's CFL 0.5 (the full-resolution run fails at
 //!   18.9 µs, the coarse one at 78.9 µs, with the energy growing; see the README); it is
-//!   tested at CFL 0.25, where the coarse bar runs through, against VC-MSNNI's value.
+//!   tested at CFL 0.25, where the coarse bar runs through, against VC-MSNNI's value (at
+//!   CFL 0.25 the full-resolution run fails too, at 65.7 µs, so it has no 80 µs value).
 //! - **face roughness**: the stabilised schemes' impact face is smooth (below 0.35 lattice
 //!   steps); DNI's and SNNI's is not (above 0.5), as the seed reports (full resolution:
 //!   DNI 0.96, SNNI 0.89, VC-MSNNI 0.26).

@@ -66,7 +66,7 @@ pub fn node_gradients(
     )?;
     // Where the neighbours do not resolve a quadratic basis (a sparse rim node at the foot),
     // the node gets no stabilisation and is integrated by SNNI alone.
-    if shape::implicit_gradients_at(x_node, separations, kernel, None, second).is_err() {
+    if shape::implicit_gradients_at(x_node, separations, kernel, values, second).is_err() {
         second.fill([0.0; 6]);
     }
     Ok(constant_basis)
