@@ -587,7 +587,7 @@ fn implicit_gradients_with(
     let (sx, sy, sz) = (&separations.x, &separations.y, &separations.z);
     // `u = (x_k - x) / a` is minus the stored separation, scaled.
     let basis = |k: usize| quadratic_basis(-sx[k] * inv_a, -sy[k] * inv_a, -sz[k] * inv_a);
-    // Kernel values in lanes (branch-free), once; the sums skip the nodes they are zero at.
+    // Kernel values in lanes (vectorised), once; both sums skip the nodes they are zero at.
     phi.clear();
     phi.resize(separations.padded_len(), 0.0);
     for base in (0..n).step_by(LANES) {
