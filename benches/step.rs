@@ -91,7 +91,10 @@ fn contact(c: &mut Criterion) {
         group.throughput(Throughput::Elements(sim.nodes() as u64));
         let prepared = sim.clone();
         group.bench_function(BenchmarkId::new("contact", label), |b| {
-            b.iter(|| sim.contact.update(&sim.particles, &sim.bodies, sim.dt))
+            b.iter(|| {
+                sim.contact
+                    .update(&sim.particles, &sim.bodies, &sim.rigid_rotation, sim.dt)
+            })
         });
         group.bench_function(BenchmarkId::new("step", label), |b| {
             b.iter_batched(

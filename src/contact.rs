@@ -12,17 +12,31 @@
 //!    than the pair's kernel radius `a_IJ = (a_A + a_B) / 2`, so that the pair kernel
 //!    `W_IJ = phi_{a_IJ}(x_I - x_J) / int phi_{a_IJ} dV` (normalised to unit integral, as an
 //!    interpolation across the interface needs) is symmetric.
-//! 2. **Contact normal from a level set** (Chi et al. 2015): the RK interpolant of body id,
-//!    with the constant basis (the Shepard interpolant, whose values stay in [0, 1]),
-//!    `phi_A(x) = sum_K W_A(x - x_K) c_K / sum_K W_A(x - x_K)`, `c_K = 1` for the nodes of
-//!    `I`'s body `A` and 0 for the others, summed over all nodes within `a_A` of `x_I`. The
-//!    interface is `phi_A = 1/2`; the outward normal of `A` at `I` is
-//!    `n_I = -grad phi_A / |grad phi_A|`.
+//! 2. **Contact normal.** Between deformable bodies, from a level set (Chi et al. 2015): the
+//!    RK interpolant of body id, with the constant basis (the Shepard interpolant, whose
+//!    values stay in [0, 1]), `phi_A(x) = sum_K W_A(x - x_K) c_K / sum_K W_A(x - x_K)`,
+//!    `c_K = 1` for the nodes of `I`'s body `A` and 0 for the others, summed over all nodes
+//!    within `a_A` of `x_I`. The interface is `phi_A = 1/2`; the outward normal of `A` at
+//!    `I` is `n_I = -grad phi_A / |grad phi_A|`. Where a rigid body takes part its surface is
+//!    known, and its shape's normal is used instead ([`geometry::outward_normal`], in the
+//!    body's current pose): at a node of the rigid body, the normal at the mean position of
+//!    its contact neighbours; at a node whose nearest contact neighbour is on a rigid body,
+//!    minus that body's normal at the node. The level set treats void as neither body, so
+//!    its normal tilts towards the void at a body's edges (by tens of degrees at a block's
+//!    rim); with the normal-only layer of step 4 that tilt becomes a tangential push (a
+//!    frictionless block on a plate gained 3 % velocity in 0.24 s with level-set normals,
+//!    none with the shape's).
 //! 3. **Contact strain rate** (seed eq. 135): the inter-body part of the kernel velocity
 //!    gradient, `L^c_I = sum_J V_J (v_J - v_I) (x) grad_I W_IJ`, `D^c = sym L^c`.
-//! 4. **Trial contact stress** in the contact frame of `n_I`, `sigma^c = -p 1 + n (x) tau +
-//!    tau (x) n`: a pressure `p` and a tangential traction `tau` (`tau . n = 0`), with the
-//!    moduli `K`, `G` of `I`'s body. The pressure follows the penetration measured by the
+//! 4. **Trial contact stress** in the contact frame of `n_I`, `sigma^c = -p n (x) n + n (x)
+//!    tau + tau (x) n`: a normal pressure `p` and a tangential traction `tau` (`tau . n =
+//!    0`), the stress of a layer whose traction on the interface is `-p n + tau`. (An
+//!    isotropic `-p 1` was used first; its in-plane part pushes the rim of a footprint
+//!    outward where `p` falls off, a radial traction that a frictionless wall must not
+//!    exert: it widened the Taylor bar's foot on the kernel-contact wall by a further 0.9 %
+//!    (coarse) and 1.4 % (full resolution) of the radius over the kinematic plane's, README
+//!    "The wall".) The layer has the moduli `K`, `G` of `I`'s
+//!    body. The pressure follows the penetration measured by the
 //!    kernel overlap `psi_I = sum_{J in other bodies} V_J phi_a(x_I - x_J) / int phi_a dV`
 //!    (`a` the radius of `I`'s kernel), the fraction of `I`'s normalised kernel that other
 //!    bodies fill: `p = K (psi_I - psi*)^+`, with `psi*` its value at a node of the first
@@ -45,7 +59,7 @@
 //!    `sigma_nn = n . sigma^c n = -p`. The layer carries no tension: `p <= 0` releases it
 //!    (`sigma^c = 0`). Otherwise the yield function `f = |tau| + mu sigma_nn` bounds the
 //!    shear, `tau <- tau mu p / |tau|` when `f > 0` (elastic–perfectly-plastic slip), and
-//!    the stress is rotated back to `-p 1 + n (x) tau + tau (x) n`.
+//!    the stress is rotated back to `-p n (x) n + n (x) tau + tau (x) n`.
 //! 6. **Contact force** (eqs. 136–137), summed over the contact neighbours:
 //!    `f_IJ = V_I V_J (sigma^c_I + sigma^c_J) grad_I W_IJ`, and only for pairs in
 //!    compression, `r_IJ . (sigma^c_I + sigma^c_J) r_IJ < 0` (`r_IJ = x_I - x_J`). Then
@@ -56,13 +70,15 @@
 //! A node with no contact neighbour has no contact stress. Rigid bodies take part with the
 //! elastic moduli of their material for the layer, and two rigid bodies do not interact.
 
-use glam::{DMat3, DVec3};
+use glam::{DMat3, DQuat, DVec3};
 use kiddo::{ImmutableKdTree, SquaredEuclidean};
 use rayon::prelude::*;
 
+use crate::geometry;
 use crate::kernel::Kernel;
 use crate::neighbours::NeighbourList;
 use crate::particles::{Body, Particles};
+use crate::scenario::Shape;
 
 /// Rows of candidates handled by one parallel task.
 const ROWS_PER_TASK: usize = 256;
@@ -89,6 +105,9 @@ pub struct KernelContact {
     pub pair_force: Vec<DVec3>,
     /// The kernel overlap `psi_I` of the other bodies at each contact node (zero elsewhere).
     pub overlap: Vec<f64>,
+    /// The body of each contact node's nearest contact neighbour, whose pair with the node's
+    /// own body sets the friction coefficient and `psi*` (the node's own body elsewhere).
+    pub partner: Vec<u32>,
     /// `psi*` of each pair of bodies, [`touching_overlap`], `touching[a * bodies + b]`.
     touching: Vec<f64>,
 }
@@ -117,6 +136,36 @@ pub fn touching_overlap(kernel: &Kernel, inverse_integral: f64, h_a: f64, h_b: f
 fn pair_kernel(a: &Kernel, b: &Kernel) -> (Kernel, f64) {
     let kernel = Kernel::new(a.kind, 0.5 * (a.radius + b.radius));
     (kernel, 1.0 / kernel.integral())
+}
+
+/// Where a rigid body's shape is now: turned by `rotation` from the scenario's pose and
+/// carried with its first node, so that a point `x` of the current configuration is the
+/// point `X = X_0 + R^T (x - x_0)` of the shape as given (`x_0`, `X_0` the first node's
+/// current and reference positions).
+#[derive(Clone, Copy, Debug)]
+struct RigidPose {
+    rotation: DQuat,
+    anchor: DVec3,
+    reference_anchor: DVec3,
+}
+
+impl RigidPose {
+    /// The pose of `body` with the rotation `rotation`, `None` for a deformable body.
+    fn of(body: &Body, particles: &Particles, rotation: DQuat) -> Option<Self> {
+        let first = body.nodes.start;
+        (body.rigid() && !body.nodes.is_empty()).then(|| Self {
+            rotation,
+            anchor: particles.position[first],
+            reference_anchor: particles.reference_position[first],
+        })
+    }
+
+    /// The outward unit normal of `shape`, in this pose, at its surface point nearest to
+    /// `x` ([`geometry::outward_normal`]).
+    fn normal(&self, shape: &Shape, x: DVec3) -> DVec3 {
+        let reference = self.reference_anchor + self.rotation.inverse() * (x - self.anchor);
+        self.rotation * geometry::outward_normal(shape, reference)
+    }
 }
 
 /// Axis-aligned bounding box of `points`.
@@ -165,11 +214,12 @@ impl KernelContact {
     }
 
     /// One contact stage over a step of `dt`: pairs and normals in the current
-    /// configuration, the contact stresses from the velocities `particles.velocity`, and the
-    /// contact forces ([`Self::force`]).
-    pub fn update(&mut self, particles: &Particles, bodies: &[Body], dt: f64) {
+    /// configuration (`rotation[b]` the rotation of rigid body `b` from the scenario's
+    /// pose), the contact stresses from the velocities `particles.velocity`, and the contact
+    /// forces ([`Self::force`]).
+    pub fn update(&mut self, particles: &Particles, bodies: &[Body], rotation: &[DQuat], dt: f64) {
         let n = particles.len();
-        self.search(particles, bodies);
+        self.search(particles, bodies, rotation);
         self.stress.resize(n, DMat3::ZERO);
         self.update_stress(particles, bodies, dt);
         self.forces(particles);
@@ -179,8 +229,13 @@ impl KernelContact {
     /// largest kernel radius of another body's bounding box (so that every node within a
     /// kernel radius of a contact node is a candidate too); one k-d tree over them gives,
     /// for each, its contact neighbours and the nodes of the level-set sums.
-    fn search(&mut self, particles: &Particles, bodies: &[Body]) {
+    fn search(&mut self, particles: &Particles, bodies: &[Body], rotation: &[DQuat]) {
         let n = particles.len();
+        let poses: Vec<Option<RigidPose>> = bodies
+            .iter()
+            .zip(rotation)
+            .map(|(body, &r)| RigidPose::of(body, particles, r))
+            .collect();
         let x = &particles.position;
         let reach = 2.0
             * bodies
@@ -209,6 +264,8 @@ impl KernelContact {
         self.normal.resize(n, DVec3::ZERO);
         self.overlap.clear();
         self.overlap.resize(n, 0.0);
+        self.partner.clear();
+        self.partner.extend_from_slice(&particles.body);
         if candidates.is_empty() {
             self.rows.assemble(n, Vec::new());
             return;
@@ -222,7 +279,10 @@ impl KernelContact {
         let r_max = 0.5 * reach;
         let r2 = r_max * r_max;
         let this = &*self;
-        type Chunk = (Vec<(usize, Vec<u32>, Vec<u32>)>, Vec<(usize, DVec3, f64)>);
+        type Chunk = (
+            Vec<(usize, Vec<u32>, Vec<u32>)>,
+            Vec<(usize, DVec3, f64, u32)>,
+        );
         let chunks: Vec<Chunk> = candidates
             .par_chunks(ROWS_PER_TASK)
             .map(|rows| {
@@ -245,7 +305,8 @@ impl KernelContact {
                     let (mut w_sum, mut w_own) = (0.0, 0.0);
                     let (mut g_sum, mut g_own) = (DVec3::ZERO, DVec3::ZERO);
                     let mut row = Vec::new();
-                    let mut nearest = (f64::INFINITY, DVec3::ZERO);
+                    let mut nearest = (f64::INFINITY, DVec3::ZERO, a);
+                    let mut partners = DVec3::ZERO;
                     for &j in &hits {
                         let j = j as usize;
                         let b = particles.body[j] as usize;
@@ -265,23 +326,31 @@ impl KernelContact {
                         }
                         if interacts(a, b) && d < this.pair(a, b).0.radius {
                             row.push(j as u32);
+                            partners += x[j];
                             if d < nearest.0 {
-                                nearest = (d, -r);
+                                nearest = (d, -r, b);
                             }
                         }
                     }
                     if row.is_empty() {
                         continue;
                     }
-                    let phi = w_own / w_sum;
-                    let grad = (g_own - phi * g_sum) / w_sum;
-                    // Away from a resolved interface (a lone node among the other body's),
-                    // the level-set gradient can vanish: the nearest other node gives the
-                    // direction then.
-                    let normal = (-grad)
-                        .try_normalize()
-                        .unwrap_or_else(|| nearest.1.normalize());
-                    normals.push((i, normal, overlap));
+                    let normal = if let Some(pose) = poses[a] {
+                        let centre = partners / row.len() as f64;
+                        pose.normal(&bodies[a].shape, centre)
+                    } else if let Some(pose) = poses[nearest.2] {
+                        -pose.normal(&bodies[nearest.2].shape, x[i])
+                    } else {
+                        let phi = w_own / w_sum;
+                        let grad = (g_own - phi * g_sum) / w_sum;
+                        // Away from a resolved interface (a lone node among the other
+                        // body's), the level-set gradient can vanish: the nearest other node
+                        // gives the direction then.
+                        (-grad)
+                            .try_normalize()
+                            .unwrap_or_else(|| nearest.1.normalize())
+                    };
+                    normals.push((i, normal, overlap, nearest.2 as u32));
                     out.push((i, vec![row.len() as u32], row));
                 }
                 (out, normals)
@@ -289,8 +358,9 @@ impl KernelContact {
             .collect();
         let mut rows = Vec::new();
         for (out, normals) in chunks {
-            for (i, normal, overlap) in normals {
+            for (i, normal, overlap, partner) in normals {
                 self.normal[i] = normal;
+                self.partner[i] = partner;
                 self.overlap[i] = overlap;
             }
             rows.extend(out);
@@ -314,7 +384,6 @@ impl KernelContact {
                 }
                 let a = particles.body[i] as usize;
                 let mut l = DMat3::ZERO;
-                let mut nearest = (f64::INFINITY, a);
                 for &j in row {
                     let j = j as usize;
                     let b = particles.body[j] as usize;
@@ -322,18 +391,14 @@ impl KernelContact {
                     let (kernel, norm) = this.pair(a, b);
                     let g = kernel.gradient(r) * norm;
                     l += outer(particles.volume[j] * (v[j] - v[i]), g);
-                    let d = r.length_squared();
-                    if d < nearest.0 {
-                        nearest = (d, b);
-                    }
                 }
                 let d = 0.5 * (l + l.transpose());
                 let m = &bodies[a].material;
                 let n = normals[i];
                 let old = this.stress[i];
-                let b = nearest.1;
+                let b = this.partner[i] as usize;
                 let p = m.bulk_modulus() * (this.overlap[i] - this.touching[a * this.bodies + b]);
-                let t_old = old * n + (old.x_axis.x + old.y_axis.y + old.z_axis.z) / 3.0 * n;
+                let t_old = old * n;
                 let dn = d * n;
                 let tau = (t_old - t_old.dot(n) * n)
                     + dt * 2.0 * m.shear_modulus() * (dn - dn.dot(n) * n);
@@ -385,7 +450,7 @@ pub fn outer(a: DVec3, b: DVec3) -> DMat3 {
 /// in the contact frame of the unit normal `n`, pressure `p` (so `sigma_nn = -p`) and
 /// tangential traction `tau` (`tau . n = 0`), released in tension (`p <= 0`), its traction
 /// returned to the Coulomb cone `|tau| <= mu p`, and rotated back to the stress
-/// `-p 1 + n (x) tau + tau (x) n`.
+/// `-p n (x) n + n (x) tau + tau (x) n`.
 pub fn friction_return(p: f64, mut tau: DVec3, n: DVec3, mu: f64) -> DMat3 {
     if p <= 0.0 {
         return DMat3::ZERO;
@@ -395,12 +460,33 @@ pub fn friction_return(p: f64, mut tau: DVec3, n: DVec3, mu: f64) -> DMat3 {
     if magnitude > limit {
         tau *= limit / magnitude;
     }
-    -p * DMat3::IDENTITY + outer(n, tau) + outer(tau, n)
+    outer(n, tau - p * n) + outer(tau, n)
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A rigid body's normal follows its pose: a plate whose top face is `+z` as given,
+    /// turned a quarter turn about `x` (so `+z` becomes `-y`) and carried with its first
+    /// node, has the normal `-y` at a point beyond its turned top face and `+z` beyond the
+    /// face that was `+y`.
+    #[test]
+    fn rigid_normal_follows_the_pose() {
+        let shape = Shape::Box {
+            min: DVec3::new(-1.0, -1.0, -0.2),
+            max: DVec3::new(1.0, 1.0, 0.0),
+        };
+        let pose = RigidPose {
+            rotation: DQuat::from_rotation_x(std::f64::consts::FRAC_PI_2),
+            anchor: DVec3::new(5.0, 5.0, 5.0),
+            reference_anchor: DVec3::new(0.0, 0.0, -0.1),
+        };
+        let n = pose.normal(&shape, DVec3::new(5.3, 4.7, 5.2));
+        assert!(n.abs_diff_eq(DVec3::NEG_Y, 1e-15), "{n}");
+        let n = pose.normal(&shape, DVec3::new(5.3, 4.95, 6.5));
+        assert!(n.abs_diff_eq(DVec3::Z, 1e-15), "{n}");
+    }
 
     /// The return map keeps a state inside the cone, releases tension, and puts a trial
     /// state outside the cone on it with the trial's slip direction; the normal stress
@@ -423,8 +509,9 @@ mod tests {
         let tau = t - n.dot(t) * n;
         assert!((tau.length() - 3.0).abs() < 1e-12, "{tau}");
         assert!(tau.normalize().abs_diff_eq(t1, 1e-12));
-        // Frictionless: no shear at all.
+        // Frictionless: no shear at all, and no stress but the normal one.
         let frictionless = friction_return(10.0, 4.0 * t1, n, 0.0);
-        assert!((frictionless + 10.0 * DMat3::IDENTITY).abs_diff_eq(DMat3::ZERO, 1e-12));
+        assert!((frictionless + 10.0 * outer(n, n)).abs_diff_eq(DMat3::ZERO, 1e-12));
+        assert!((frictionless * t1).abs_diff_eq(DVec3::ZERO, 1e-12));
     }
 }

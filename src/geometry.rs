@@ -1,4 +1,4 @@
-//! Particle generation on lattices, shape volumes and point-in-shape tests.
+//! Particle generation on lattices, shape volumes, point-in-shape tests and surface normals.
 //!
 //! Every generator places particle centres at the centres of lattice cells that tile (box,
 //! cylinder) or approximate (sphere) the shape, so that "extent of the centres plus half a
@@ -319,6 +319,82 @@ pub fn contains(shape: &Shape, p: DVec3) -> bool {
     }
 }
 
+/// The outward unit normal of `shape` at its surface point nearest to `p`, for `p` inside or
+/// outside: the gradient of the shape's signed distance. Outside, it points from the nearest
+/// surface point to `p` (so it turns continuously round edges and corners); inside, it is
+/// the normal of the nearest face. This is the exact contact normal of a rigid body
+/// ([`crate::contact`]), where the level set's normal tilts at edges.
+pub fn outward_normal(shape: &Shape, p: DVec3) -> DVec3 {
+    let radial = |d: DVec3| {
+        DVec3::new(d.x, d.y, 0.0)
+            .try_normalize()
+            .unwrap_or(DVec3::X)
+    };
+    let side = |q: f64, axis: DVec3| if q >= 0.0 { axis } else { -axis };
+    match *shape {
+        Shape::Cylinder {
+            base_centre,
+            radius,
+            height,
+        } => {
+            let d = p - base_centre;
+            let z = d.z - 0.5 * height;
+            nearest_face_normal(&[
+                (d.truncate().length() - radius, radial(d)),
+                (z.abs() - 0.5 * height, side(z, DVec3::Z)),
+            ])
+        }
+        Shape::Box { min, max } => {
+            let half = 0.5 * (max - min);
+            let d = p - 0.5 * (min + max);
+            nearest_face_normal(&[
+                (d.x.abs() - half.x, side(d.x, DVec3::X)),
+                (d.y.abs() - half.y, side(d.y, DVec3::Y)),
+                (d.z.abs() - half.z, side(d.z, DVec3::Z)),
+            ])
+        }
+        Shape::Sphere { centre, radius } => {
+            let d = p - centre;
+            nearest_face_normal(&[(d.length() - radius, d.try_normalize().unwrap_or(DVec3::Z))])
+        }
+        Shape::NosedRod {
+            nose_tip,
+            diameter,
+            length,
+        } => {
+            let a = 0.5 * diameter;
+            let d = p - (nose_tip + DVec3::new(0.0, 0.0, a));
+            let top = (p.z - nose_tip.z - length, DVec3::Z);
+            if d.z < 0.0 {
+                let nose = d.try_normalize().unwrap_or(DVec3::NEG_Z);
+                nearest_face_normal(&[(d.length() - a, nose), top])
+            } else {
+                nearest_face_normal(&[(d.truncate().length() - a, radial(d)), top])
+            }
+        }
+    }
+}
+
+/// The outward normal of a convex piece bounded by faces, from each face's signed distance
+/// `d_k` (positive outside) and outward unit normal `n_k`: outside any face, the direction
+/// of `sum_k max(d_k, 0) n_k` (the offset from the nearest surface point when the faces are
+/// orthogonal); inside all of them, the normal of the nearest, the one of largest `d_k`.
+fn nearest_face_normal(faces: &[(f64, DVec3)]) -> DVec3 {
+    let outside: DVec3 = faces.iter().map(|&(d, n)| d.max(0.0) * n).sum();
+    outside.try_normalize().unwrap_or_else(|| {
+        faces
+            .iter()
+            .fold((f64::NEG_INFINITY, DVec3::Z), |best, &(d, n)| {
+                if d > best.0 {
+                    (d, n)
+                } else {
+                    best
+                }
+            })
+            .1
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -527,6 +603,60 @@ mod tests {
         };
         assert!(contains(&s, DVec3::new(0.0, 0.0, 0.999)));
         assert!(!contains(&s, DVec3::new(0.0, 0.0, 1.0)));
+    }
+
+    /// The outward normal at the nearest surface point, checked by hand on every shape:
+    /// faces from outside and from inside, rounded edges and corners from outside (the
+    /// offset from the edge), the nose of the rod and the sphere (radial).
+    #[test]
+    fn outward_normals_of_the_shapes() {
+        let check = |shape: &Shape, p: DVec3, expected: DVec3| {
+            let n = outward_normal(shape, p);
+            assert!(
+                n.abs_diff_eq(expected.normalize(), 1e-14),
+                "{shape:?} at {p}: {n}, expected {expected}"
+            );
+        };
+        let b = Shape::Box {
+            min: DVec3::new(-1.0, -2.0, -3.0),
+            max: DVec3::new(1.0, 2.0, 0.0),
+        };
+        check(&b, DVec3::new(0.9, 1.9, 0.1), DVec3::Z);
+        check(&b, DVec3::new(0.5, 1.5, -0.1), DVec3::Z);
+        check(&b, DVec3::new(0.95, 0.0, -0.1), DVec3::X);
+        check(&b, DVec3::new(0.0, -1.95, -1.0), DVec3::NEG_Y);
+        check(&b, DVec3::new(0.0, 0.0, -2.99), DVec3::NEG_Z);
+        check(&b, DVec3::new(1.3, 0.0, 0.1), DVec3::new(3.0, 0.0, 1.0));
+        check(&b, DVec3::new(1.1, 2.1, 0.1), DVec3::ONE);
+        let c = Shape::Cylinder {
+            base_centre: DVec3::new(1.0, 1.0, 1.0),
+            radius: 0.5,
+            height: 2.0,
+        };
+        check(&c, DVec3::new(1.6, 1.8, 2.0), DVec3::new(0.6, 0.8, 0.0));
+        check(&c, DVec3::new(1.1, 1.2, 1.9), DVec3::new(0.1, 0.2, 0.0));
+        check(&c, DVec3::new(1.1, 1.2, 3.1), DVec3::Z);
+        check(&c, DVec3::new(1.1, 1.2, 2.95), DVec3::Z);
+        check(&c, DVec3::new(1.0, 1.0, 0.5), DVec3::NEG_Z);
+        check(&c, DVec3::new(1.0, 1.8, 3.3), DVec3::new(0.0, 0.3, 0.3));
+        let s = Shape::Sphere {
+            centre: DVec3::new(0.0, 1.0, 0.0),
+            radius: 1.0,
+        };
+        check(&s, DVec3::new(0.3, 1.4, 0.0), DVec3::new(0.3, 0.4, 0.0));
+        check(&s, DVec3::new(-2.0, 1.0, 2.0), DVec3::new(-1.0, 0.0, 1.0));
+        let r = Shape::NosedRod {
+            nose_tip: DVec3::new(0.0, 0.0, 1.0),
+            diameter: 2.0,
+            length: 6.0,
+        };
+        check(&r, DVec3::new(0.0, 0.0, 0.5), DVec3::NEG_Z);
+        check(&r, DVec3::new(0.0, 0.0, 1.1), DVec3::NEG_Z);
+        check(&r, DVec3::new(1.0, 0.0, 1.0), DVec3::new(1.0, 0.0, -1.0));
+        check(&r, DVec3::new(0.0, 0.9, 2.5), DVec3::Y);
+        check(&r, DVec3::new(0.0, 1.2, 5.0), DVec3::Y);
+        check(&r, DVec3::new(0.3, 0.4, 6.9), DVec3::Z);
+        check(&r, DVec3::new(0.0, 1.5, 7.5), DVec3::new(0.0, 1.0, 1.0));
     }
 
     /// Print the Taylor-bar counts (`cargo test -- --nocapture taylor_bar_counts`).

@@ -16,7 +16,7 @@
 
 use std::time::Instant;
 
-use glam::{DMat3, DVec3};
+use glam::{DMat3, DQuat, DVec3};
 use rayon::prelude::*;
 
 use crate::contact::{outer, KernelContact};
@@ -307,6 +307,13 @@ pub struct Simulation {
     /// Linear and angular momentum (about the centre of mass) of each free rigid body at the
     /// last half step; unused for the other bodies.
     rigid_momentum: Vec<(DVec3, DVec3)>,
+    /// Angular velocity of each free rigid body over the last half step (zero for the other
+    /// bodies): the rotation the nodes follow in [`Self::move_nodes`].
+    rigid_spin: Vec<DVec3>,
+    /// Rotation of each rigid body from its pose in the scenario, advanced each move by its
+    /// angular velocity over the step (identity for the others): it carries the shape whose
+    /// normal is the exact contact normal ([`crate::contact`]).
+    pub rigid_rotation: Vec<DQuat>,
     neighbours: NeighbourList,
     search: VerletSearch,
     operator: GradientOperator,
@@ -365,10 +372,11 @@ impl Simulation {
             })
             .collect();
         let particles_len = particles.len();
-        let rigid_momentum = bodies
+        let rigid_momentum: Vec<(DVec3, DVec3)> = bodies
             .iter()
             .map(|b: &Body| rigid_momenta(&particles, b.nodes.clone()))
             .collect();
+        let rigid_spin = rigid_spins(&particles, &bodies, &rigid_momentum);
         let contact = KernelContact::new(&bodies, |a, b| scenario.friction_coefficient(a, b));
         let mut sim = Self {
             particles,
@@ -400,6 +408,8 @@ impl Simulation {
             contact,
             gravity: scenario.gravity,
             rigid_momentum,
+            rigid_spin,
+            rigid_rotation: vec![DQuat::IDENTITY; scenario.bodies.len()],
             neighbours: NeighbourList::default(),
             search: VerletSearch::default(),
             operator: GradientOperator::default(),
@@ -478,7 +488,8 @@ impl Simulation {
         self.timed(Stage::Stress, Self::update_stress);
         self.timed(Stage::InternalForce, Self::internal_force);
         self.timed(Stage::Contact, |s| {
-            s.contact.update(&s.particles, &s.bodies, s.dt)
+            s.contact
+                .update(&s.particles, &s.bodies, &s.rigid_rotation, s.dt)
         });
         let dt_previous = self.dt;
         self.dt = self.timed(Stage::TimeStep, |s| s.next_time_step())?;
@@ -505,6 +516,9 @@ impl Simulation {
             .par_iter_mut()
             .zip(p.velocity.par_iter())
             .for_each(|(x, v)| *x += *v * dt);
+        for (rotation, spin) in self.rigid_rotation.iter_mut().zip(&self.rigid_spin) {
+            *rotation = (DQuat::from_scaled_axis(*spin * dt) * *rotation).normalize();
+        }
         self.time += dt;
         self.step += 1;
     }
@@ -832,28 +846,27 @@ impl Simulation {
     /// these velocities in [`Self::move_nodes`], so a rotation is followed to first order.
     fn move_rigid_bodies(&mut self, dt: f64) {
         let g = self.gravity;
-        for (body, momentum) in self.bodies.iter().zip(self.rigid_momentum.iter_mut()) {
+        let rigid = self
+            .rigid_momentum
+            .iter_mut()
+            .zip(self.rigid_spin.iter_mut());
+        for (body, (momentum, spin)) in self.bodies.iter().zip(rigid) {
             if body.motion != Motion::Rigid {
                 continue;
             }
             let p = &mut self.particles;
             let nodes = body.nodes.clone();
             let (mass, centre) = centre_of_mass(p, nodes.clone());
-            let (mut force, mut torque, mut inertia) = (DVec3::ZERO, DVec3::ZERO, DMat3::ZERO);
+            let (mut force, mut torque) = (DVec3::ZERO, DVec3::ZERO);
             for i in nodes.clone() {
                 let f = self.contact.force[i] + p.mass[i] * g;
-                let r = p.position[i] - centre;
                 force += f;
-                torque += r.cross(f);
-                inertia += p.mass[i] * (r.length_squared() * DMat3::IDENTITY - outer(r, r));
+                torque += (p.position[i] - centre).cross(f);
             }
             momentum.0 += dt * force;
             momentum.1 += dt * torque;
-            let omega = if inertia.determinant().abs() > 0.0 {
-                inertia.inverse() * momentum.1
-            } else {
-                DVec3::ZERO
-            };
+            let omega = angular_velocity(p, nodes.clone(), centre, momentum.1);
+            *spin = omega;
             let translation = momentum.0 / mass;
             for i in nodes {
                 p.velocity[i] = translation + omega.cross(p.position[i] - centre);
@@ -1009,6 +1022,44 @@ pub fn centre_of_mass(p: &Particles, nodes: std::ops::Range<usize>) -> (f64, DVe
     (m, mx / m)
 }
 
+/// The angular velocity `omega = J^-1 H` of rigid `nodes` with the angular momentum `H`
+/// about their centre of mass `centre`, `J = sum_I m_I (|r_I|^2 1 - r_I (x) r_I)` the
+/// current inertia tensor (`r_I = x_I - centre`); zero for nodes on a line.
+fn angular_velocity(
+    p: &Particles,
+    nodes: std::ops::Range<usize>,
+    centre: DVec3,
+    angular_momentum: DVec3,
+) -> DVec3 {
+    let inertia: DMat3 = nodes
+        .map(|i| {
+            let r = p.position[i] - centre;
+            p.mass[i] * (r.length_squared() * DMat3::IDENTITY - outer(r, r))
+        })
+        .sum();
+    if inertia.determinant().abs() > 0.0 {
+        inertia.inverse() * angular_momentum
+    } else {
+        DVec3::ZERO
+    }
+}
+
+/// The angular velocity of each free rigid body ([`angular_velocity`]) from its momentum
+/// `momentum[b]`, zero for the other bodies.
+fn rigid_spins(p: &Particles, bodies: &[Body], momentum: &[(DVec3, DVec3)]) -> Vec<DVec3> {
+    bodies
+        .iter()
+        .zip(momentum)
+        .map(|(body, &(_, h))| {
+            if body.motion != Motion::Rigid {
+                return DVec3::ZERO;
+            }
+            let (_, centre) = centre_of_mass(p, body.nodes.clone());
+            angular_velocity(p, body.nodes.clone(), centre, h)
+        })
+        .collect()
+}
+
 /// Linear and angular momentum (about the centre of mass) of `nodes`.
 fn rigid_momenta(p: &Particles, nodes: std::ops::Range<usize>) -> (DVec3, DVec3) {
     let (_, centre) = centre_of_mass(p, nodes.clone());
@@ -1076,6 +1127,7 @@ impl Simulation {
         for (body, momentum) in self.bodies.iter().zip(self.rigid_momentum.iter_mut()) {
             *momentum = rigid_momenta(&self.particles, body.nodes.clone());
         }
+        self.rigid_spin = rigid_spins(&self.particles, &self.bodies, &self.rigid_momentum);
         self.initial_kinetic = self.energies().kinetic;
         self.fastest_signal = self.fastest_signal();
     }

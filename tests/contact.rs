@@ -155,9 +155,12 @@ fn head_on_spheres_conserve_momentum_and_separate() {
 }
 
 /// A soft block (40 x 40 x 20 mm, 5 mm spacing, E = 10 MPa so that the step is long) on a
-/// rigid plate of the same material under gravity `g = 9.81 m/s^2`, with friction `mu` and
-/// initial sliding velocity `v0` along x. Returns `(time, block velocity x, block kinetic
-/// energy)` each step and the block's largest node displacement.
+/// rigid plate of the same material (320 mm long, so that a block sliding at 1 m/s stays on
+/// it for 0.28 s) under gravity `g = 9.81 m/s^2`, with friction `mu` and initial sliding
+/// velocity `v0` along x. Returns `(time, block velocity x, block kinetic energy)` each step
+/// and the block's largest node displacement. Without friction every contact force on the
+/// block is checked, each step, to be exactly normal to the plate: the layer carries the
+/// normal stress only, along the plate's exact normal `+z`.
 fn block_on_plate(mu: f64, v0: f64, steps: u64) -> (Vec<(f64, f64, f64)>, f64, Simulation) {
     let text = format!(
         r#"Scenario(
@@ -179,7 +182,7 @@ fn block_on_plate(mu: f64, v0: f64, steps: u64) -> (Vec<(f64, f64, f64)>, f64, S
         ),
         (
             name: "plate",
-            shape: Box(min: (-0.02, -0.02, -0.015), max: (0.2, 0.06, 0.0)),
+            shape: Box(min: (-0.02, -0.02, -0.015), max: (0.3, 0.06, 0.0)),
             spacing: 0.005,
             material: (density: 1000.0, youngs_modulus: 1e7, poisson_ratio: 0.3,
                        yield_stress: 1e9, hardening: Perfect),
@@ -196,6 +199,16 @@ fn block_on_plate(mu: f64, v0: f64, steps: u64) -> (Vec<(f64, f64, f64)>, f64, S
     for _ in 0..steps {
         sim.step().unwrap();
         assert_no_tension(&sim);
+        if mu == 0.0 {
+            for i in sim.bodies[0].nodes.clone() {
+                let f = sim.contact.force[i];
+                assert!(
+                    f.x == 0.0 && f.y == 0.0,
+                    "step {}: frictionless contact force {f} on node {i} is not normal",
+                    sim.step
+                );
+            }
+        }
         let p = &sim.particles;
         let kinetic: f64 = sim.bodies[0]
             .nodes
@@ -286,4 +299,66 @@ fn resting_block_stays_put() {
     assert!(max_displacement < 0.1 * spacing, "{max_displacement}");
     assert!(all < bound, "{all} >= {bound}");
     assert!(last <= 2.0 * first, "{last} > 2 x {first}");
+}
+
+/// The rotation that carries a rigid body's shape (and so its exact contact normal) follows
+/// the body: a free steel cube (10 mm, 1 mm spacing, no gravity, nothing to touch) spinning
+/// at `omega = 1000 rad/s` about its axis `z` (a principal axis, so the spin is steady)
+/// has turned by `omega t` about `z` after 1,000 steps, and every node sits where that
+/// rotation puts it, `x_c + R (X - X_c)`, to 1e-4 of a spacing. The nodes follow the rotation
+/// to first order per step, so their radius grows by `(omega dt)^2 / 2` per step, the inertia
+/// by `(omega dt)^2`, and the spin `J^-1 H` falls: after `N` steps the angle lags `omega t` by
+/// about `N (omega dt)^2 / 2` of itself (3.6e-6 here, `omega dt` = 8.5e-5); it must be within
+/// 1e-5.
+#[test]
+fn rigid_rotation_follows_a_spinning_body() {
+    let text = r#"Scenario(
+    name: "spin",
+    end_time: 1.0,
+    cfl: 0.5,
+    output_interval: 1.0,
+    discretisation: (kernel: QuarticBSpline, support: 2.8, basis: Linear, integration: Snni),
+    bodies: [
+        (
+            name: "cube",
+            shape: Box(min: (0.0, 0.0, 0.0), max: (0.01, 0.01, 0.01)),
+            spacing: 0.001,
+            material: (density: 7850.0, youngs_modulus: 200e9, poisson_ratio: 0.3,
+                       yield_stress: 1e12, hardening: Perfect),
+            motion: Rigid,
+        ),
+    ],
+)"#;
+    let scenario = parse_str(text, "spin", &[]).unwrap();
+    let mut sim = Simulation::new(&scenario);
+    let omega = 1000.0;
+    let centre = DVec3::splat(0.005);
+    sim.set_velocities(|x| DVec3::new(0.0, 0.0, omega).cross(x - centre));
+    for _ in 0..1000 {
+        sim.step().unwrap();
+    }
+    let (axis, angle) = sim.rigid_rotation[0].to_axis_angle();
+    let expected = omega * sim.time;
+    let p = &sim.particles;
+    let (_, now) = centre_of_mass(p, sim.bodies[0].nodes.clone());
+    let offset = sim.bodies[0]
+        .nodes
+        .clone()
+        .map(|i| {
+            let rotated = now + sim.rigid_rotation[0] * (p.reference_position[i] - centre);
+            (p.position[i] - rotated).length()
+        })
+        .fold(0.0f64, f64::max);
+    println!(
+        "after {:.3e} s: turned {angle:.9} rad about {axis}, omega t = {expected:.9}; largest \
+         node offset from the rotation {offset:.2e} m",
+        sim.time
+    );
+    assert!(expected > 0.05, "{expected}");
+    assert!(axis.abs_diff_eq(DVec3::Z, 1e-9), "{axis}");
+    assert!(
+        (angle / expected - 1.0).abs() < 1e-5,
+        "{angle} vs {expected}"
+    );
+    assert!(offset < 1e-4 * 0.001, "{offset}");
 }

@@ -73,9 +73,9 @@ fn coarse_rigid_penetration_against_cavity_expansion() {
 /// - it only slows down on the way (as in the penetration test);
 /// - the residual velocity lies within 10 % of the thick-target cavity-expansion resistance
 ///   integrated over the plate thickness (DESIGN.md §3 model; it neglects the entry and exit
-///   phases and the bulging of the free rear face; measured at 2 mm +1.9 %, and the finer
+///   phases and the bulging of the free rear face; measured at 2 mm +2.6 %, and the finer
 ///   runs of the README "Validation: perforation" table, converging, +7.5 % at 1.25 mm and
-///   +8.6 % at 1 mm);
+///   +9.3 % at 1 mm);
 /// - the energy balance, with the contact work, closes within 2 %.
 #[test]
 fn coarse_rigid_perforation_leaves_with_a_steady_residual_velocity() {

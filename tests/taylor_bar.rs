@@ -38,7 +38,7 @@ const SNNI: (f64, f64) = (0.7190, 1.6486);
 const VC_MSNNI: (f64, f64) = (0.7072, 1.6552);
 /// Full resolution against the kernel-contact wall, `slrkpm run scenarios/taylor_bar.ron`
 /// (SNNI): the radius of the initial bottom layer (`radius_bottom_layer_cm`) and the height.
-const SNNI_WALL: (f64, f64) = (0.7849, 1.6403);
+const SNNI_WALL: (f64, f64) = (0.7737, 1.6429);
 
 fn run_coarse(integration: &str, extra: &[&str]) -> RunResult {
     let mut overrides = vec![format!("discretisation.integration={integration}")];
@@ -170,14 +170,14 @@ const COARSE_SNNI_PLANE: (f64, f64) = (0.7325, 1.6527);
 
 /// The wall as a rigid body in kernel contact, as in the seed (`taylor_bar_coarse_wall.ron`,
 /// SNNI): the height agrees with the rigid plane's within 1 %, the target. The
-/// radius does not (README, "Validation"): the plane stops the bottom layer kinematically
-/// and so takes 2–3 % of the kinetic energy out of the bar (its wall share), where the
-/// frictionless contact layer gives it back; and against the compliant layer the face is
-/// not flat, so the face radius is measured on the initial bottom layer
-/// (`radius_bottom_layer_cm`). The run is held, like the schemes above, to the
-/// full-resolution run of the same wall (`taylor_bar.ron`): height within 1 %, radius
-/// within 6 %. Energy, contact work included, within 2 %; the wall takes no work (it does
-/// not move).
+/// radius, measured on the initial bottom layer (`radius_bottom_layer_cm`, which follows the
+/// face wherever it is), is 2.2 % larger than on the plane here and 1.5 % at full
+/// resolution (README, "The wall"): the plane stops the bottom layer kinematically, a
+/// perfectly inelastic impact that takes 3.2 % of the kinetic energy out of the coarse bar
+/// (2.1 % at full resolution), where the frictionless contact layer gives it back. The run
+/// is held, like the schemes above, to the full-resolution run of the same wall
+/// (`taylor_bar.ron`): height within 1 %, radius within 6 %. Energy, contact work included,
+/// within 2 %; the wall takes no work (it does not move).
 #[test]
 fn coarse_taylor_bar_kernel_contact_wall() {
     let scenario = load(Path::new("scenarios/taylor_bar_coarse_wall.ron"), &[])
