@@ -1082,9 +1082,9 @@ impl Simulation {
 }
 
 /// Estimated peak memory of a run (bytes) with bodies of `(spacing, nodes)`: node state,
-/// neighbour rows with their per-pair gradients (the search ball of the scheme on the
-/// lattice), the per-task force arrays, the Verlet candidate rows and their reference
-/// positions; index lists count twice (they are assembled from per-task pieces), plus a
+/// neighbour rows with their per-pair gradients and VC kernel values (the search ball of
+/// the scheme on the lattice), the per-task force arrays, the Verlet candidate rows and
+/// their reference positions; index lists count twice (they are assembled from per-task pieces), plus a
 /// fixed 32 MiB for the program itself. Needs no particles, so it can refuse a run before
 /// allocating them.
 pub fn estimated_memory_bytes(discretisation: &Discretisation, bodies: &[(f64, f64)]) -> f64 {
@@ -1093,8 +1093,10 @@ pub fn estimated_memory_bytes(discretisation: &Discretisation, bodies: &[(f64, f
         + std::mem::size_of::<f64>() * 4
         + std::mem::size_of::<u32>();
     let kind = discretisation.integration;
+    let vc = kind.variationally_consistent() as usize;
     let per_pair = 2 * std::mem::size_of::<u32>()
-        + std::mem::size_of::<DVec3>() * (1 + kind.variationally_consistent() as usize)
+        + std::mem::size_of::<DVec3>() * (1 + vc)
+        + std::mem::size_of::<f64>() * vc
         + std::mem::size_of::<crate::shape::Hessian>() * kind.stabilised() as usize;
     let per_candidate =
         2.0 * std::mem::size_of::<u32>() as f64 * (1.0 + crate::neighbours::SKIN_FRACTION).powi(3);

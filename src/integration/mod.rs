@@ -176,6 +176,9 @@ pub struct GradientOperator {
     moment_scatter: Scatter<DVec4>,
     moments: Vec<DVec4>,
     xi: Vec<DVec3>,
+    /// The kernel `phi_I(x_L)` of each pair of the rows, aligned with [`Self::trial`]; the
+    /// VC correction reads it twice (moments, test rows). Empty unless corrected.
+    kernel_values: Vec<f64>,
 }
 
 impl GradientOperator {

@@ -139,18 +139,29 @@ pub(super) fn correct(
                 part[i as usize] += a * psi;
             }
         });
-    // (sum_L grad^Psi_I(x_L) V_L, sum_L phi_I(x_L) V_L) per node I.
-    let kernel_value = |node: usize, i: usize| {
+    // phi_I(x_L) for every pair of the rows, once.
+    op.kernel_values.clear();
+    op.kernel_values.resize(op.trial.len(), 0.0);
+    let rows = split_rows_mut(&mut op.kernel_values, &neighbours.offsets);
+    rows.into_par_iter().enumerate().for_each(|(node, phi)| {
         let kernel = &bodies[particles.body[node] as usize].kernel;
-        kernel.value(particles.position[node] - particles.position[i])
-    };
-    let trial = &op.trial;
+        let x = particles.position[node];
+        for (w, &i) in phi.iter_mut().zip(neighbours.row(node)) {
+            *w = kernel.value(x - particles.position[i as usize]);
+        }
+    });
+    // (sum_L grad^Psi_I(x_L) V_L, sum_L phi_I(x_L) V_L) per node I.
+    let (trial, phi) = (&op.trial, &op.kernel_values);
     op.moment_scatter.add(n, n, &mut op.moments, |node, part| {
         let volume = particles.volume[node];
-        let row = neighbours.row(node);
-        for (&i, g) in row.iter().zip(&trial[neighbours.row_range(node)]) {
-            let i = i as usize;
-            part[i] += (*g * volume).extend(kernel_value(node, i) * volume);
+        let range = neighbours.row_range(node);
+        for ((&i, g), w) in neighbours
+            .row(node)
+            .iter()
+            .zip(&trial[range.clone()])
+            .zip(&phi[range])
+        {
+            part[i as usize] += (*g * volume).extend(w * volume);
         }
     });
     let (boundary, moments) = (&op.boundary_integral, &op.moments);
@@ -169,13 +180,13 @@ pub(super) fn correct(
         .enumerate()
         .for_each(|(node, test_row)| {
             let range = neighbours.row_range(node);
-            for ((t, g), &i) in test_row
+            for (((t, g), w), &i) in test_row
                 .iter_mut()
-                .zip(&trial[range])
+                .zip(&trial[range.clone()])
+                .zip(&phi[range])
                 .zip(neighbours.row(node))
             {
-                let i = i as usize;
-                *t = *g + xi[i] * kernel_value(node, i);
+                *t = *g + xi[i as usize] * *w;
             }
         });
     Ok(())
