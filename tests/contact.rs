@@ -155,8 +155,8 @@ fn head_on_spheres_conserve_momentum_and_separate() {
 }
 
 /// A soft block (40 x 40 x 20 mm, 5 mm spacing, E = 10 MPa so that the step is long) on a
-/// rigid plate of the same material (320 mm long, so that a block sliding at 1 m/s stays on
-/// it for 0.28 s) under gravity `g = 9.81 m/s^2`, with friction `mu` and initial sliding
+/// rigid plate of the same material (320 mm long, so that a block sliding at 1 m/s is still
+/// wholly on it after 0.26 s) under gravity `g = 9.81 m/s^2`, with friction `mu` and initial sliding
 /// velocity `v0` along x. Returns `(time, block velocity x, block kinetic energy)` each step
 /// and the block's largest node displacement. Without friction every contact force on the
 /// block is checked, each step, to be exactly normal to the plate: the layer carries the
