@@ -171,12 +171,11 @@ const COARSE_SNNI_PLANE: (f64, f64) = (0.7325, 1.6527);
 /// The wall as a rigid body in kernel contact, as in the seed (`taylor_bar_coarse_wall.ron`,
 /// SNNI): the height agrees with the rigid plane's within 1 %, the target. The
 /// radius, measured on the initial bottom layer (`radius_bottom_layer_cm`, which follows the
-/// face wherever it is), is 2.2 % larger than on the plane here and 1.5 % at full
-/// resolution (README, "The wall"): the plane stops the bottom layer kinematically, a
-/// perfectly inelastic impact that takes 3.2 % of the kinetic energy out of the coarse bar
-/// (2.1 % at full resolution), where the frictionless contact layer gives it back. The run
-/// is held, like the schemes above, to the full-resolution run of the same wall
-/// (`taylor_bar.ron`): height within 1 %, radius within 6 %. Energy, contact work included,
+/// face wherever it is), is 2.2 % larger than on the plane here, 1.5 % at full resolution
+/// and 2.2 % on a finer lattice (README, "The wall"); the plane's inelastic stop of the
+/// nodes that reach it, 3.2 % of the kinetic energy here, is one difference between the
+/// walls. The run is held, like the schemes above, to the full-resolution run of the same
+/// wall (`taylor_bar.ron`): height within 1 %, radius within 6 %. Energy, contact work included,
 /// within 2 %; the wall takes no work (it does not move).
 #[test]
 fn coarse_taylor_bar_kernel_contact_wall() {
