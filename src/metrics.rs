@@ -31,6 +31,14 @@ pub struct CylinderMetrics {
     /// stays flat; against a compliant wall (kernel contact) the face is not flat and the
     /// nodes within half a step of the lowest one are only its middle.
     pub radius_bottom_layer: f64,
+    /// Footprint radius averaged around the rim: the mean distance from the initial axis of
+    /// the rim nodes of the initial bottom layer (those without all four in-plane lattice
+    /// neighbours in it), plus half the in-plane lattice step. Unlike
+    /// [`Self::radius_bottom_layer`], whose x and y extents are set by the one or two rim
+    /// nodes nearest the lattice axes, and [`Self::radius_max`], set by the farthest one, it
+    /// weighs every rim node alike, so the staircase of a lattice cut to a circle (rim
+    /// nodes start between `R - 1.5 s` and `R - 0.5 s` from the axis) averages out.
+    pub radius_rim: f64,
     /// Roughness of the impact face, a measure of spurious (oscillatory) modes there: over
     /// the nodes of the initial bottom layer that have all four in-plane lattice neighbours
     /// in it, the RMS of `|x_L - mean_J x_J|` (current positions, `J` the four neighbours),
@@ -66,12 +74,20 @@ pub fn cylinder_metrics(particles: &Particles, body: &Body) -> Option<CylinderMe
         .fold(0.0, f64::max)
         + 0.25 * (s.x + s.y);
     let radius_centres = 0.25 * (extent.x + extent.y);
-    let face_roughness = face_roughness(
-        &particles.position[body.nodes.clone()],
-        &particles.reference_position[body.nodes.clone()],
-        s,
-    );
     let reference = &particles.reference_position[body.nodes.clone()];
+    let face = bottom_layer(reference, s);
+    let face_roughness = face_roughness(x, &face, s);
+    let rim: Vec<usize> = face
+        .iter()
+        .filter(|(_, neighbours)| neighbours.len() < 4)
+        .map(|&(l, _)| l)
+        .collect();
+    let radius_rim = rim
+        .iter()
+        .map(|&l| (x[l].truncate() - axis).length())
+        .sum::<f64>()
+        / rim.len() as f64
+        + 0.25 * (s.x + s.y);
     let z_ref = reference.iter().map(|p| p.z).fold(f64::INFINITY, f64::min);
     let (lo_b, hi_b) = x
         .iter()
@@ -90,32 +106,44 @@ pub fn cylinder_metrics(particles: &Particles, body: &Body) -> Option<CylinderMe
         radius_centres,
         radius_max,
         radius_bottom_layer: 0.25 * (bottom.x + s.x + bottom.y + s.y),
+        radius_rim,
         face_roughness,
     })
 }
 
-/// [`CylinderMetrics::face_roughness`] of a body with current positions `x`, reference
-/// positions `reference` and lattice steps `s`.
-fn face_roughness(x: &[DVec3], reference: &[DVec3], s: DVec3) -> f64 {
+/// The nodes of a body's initial bottom layer (reference positions `reference`, lattice
+/// steps `s`), each with its in-plane lattice neighbours in that layer (up to four).
+fn bottom_layer(reference: &[DVec3], s: DVec3) -> Vec<(usize, Vec<usize>)> {
     let z_min = reference.iter().map(|p| p.z).fold(f64::INFINITY, f64::min);
-    let face: Vec<usize> = (0..reference.len())
+    let layer: Vec<usize> = (0..reference.len())
         .filter(|&i| reference[i].z <= z_min + 0.5 * s.z)
         .collect();
     let near = 1.01 * s.x;
+    layer
+        .iter()
+        .map(|&l| {
+            let neighbours = layer
+                .iter()
+                .copied()
+                .filter(|&j| {
+                    let d = (reference[j] - reference[l]).truncate().length();
+                    j != l && d <= near
+                })
+                .collect();
+            (l, neighbours)
+        })
+        .collect()
+}
+
+/// [`CylinderMetrics::face_roughness`] of a body with current positions `x`, bottom layer
+/// `face` ([`bottom_layer`]) and lattice steps `s`.
+fn face_roughness(x: &[DVec3], face: &[(usize, Vec<usize>)], s: DVec3) -> f64 {
     let mut sum = 0.0;
     let mut count = 0usize;
-    for &l in &face {
-        let neighbours: Vec<usize> = face
-            .iter()
-            .copied()
-            .filter(|&j| {
-                let d = (reference[j] - reference[l]).truncate().length();
-                j != l && d <= near
-            })
-            .collect();
+    for (l, neighbours) in face {
         if neighbours.len() == 4 {
             let mean = neighbours.iter().map(|&j| x[j]).sum::<DVec3>() / 4.0;
-            sum += (x[l] - mean).length_squared();
+            sum += (x[*l] - mean).length_squared();
             count += 1;
         }
     }
@@ -245,6 +273,39 @@ impl CavityExpansion {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The coarse Taylor bar's initial state: the rim radius is the mean over the rim nodes
+    /// of the lattice (cut to a circle of radius 3.91 mm) plus half a step, so it lies
+    /// within half a step below the cylinder's radius; turning the bar about its axis leaves
+    /// it unchanged while the axis-aligned extents of the bottom layer move; a radial
+    /// stretch scales its centre part.
+    #[test]
+    fn rim_radius_is_the_mean_around_the_rim() {
+        let scenario =
+            crate::scenario::load(std::path::Path::new("scenarios/taylor_bar_coarse.ron"), &[])
+                .unwrap();
+        let mut sim = crate::solver::Simulation::new(&scenario);
+        let bar = sim.bodies[0].clone();
+        let half_step = 0.25 * (bar.lattice_steps.x + bar.lattice_steps.y);
+        let at_rest = cylinder_metrics(&sim.particles, &bar).unwrap();
+        assert!(
+            at_rest.radius_rim < 0.00391 && at_rest.radius_rim > 0.00391 - half_step,
+            "{at_rest:?}"
+        );
+        let turn = glam::DQuat::from_rotation_z(0.5);
+        for x in &mut sim.particles.position {
+            *x = turn * *x;
+        }
+        let turned = cylinder_metrics(&sim.particles, &bar).unwrap();
+        assert!((turned.radius_rim / at_rest.radius_rim - 1.0).abs() < 1e-12);
+        assert!((turned.radius_bottom_layer / at_rest.radius_bottom_layer - 1.0).abs() > 1e-3);
+        for x in &mut sim.particles.position {
+            *x = DVec3::new(2.0 * x.x, 2.0 * x.y, x.z);
+        }
+        let stretched = cylinder_metrics(&sim.particles, &bar).unwrap();
+        let centres = |m: CylinderMetrics| m.radius_rim - half_step;
+        assert!((centres(stretched) / centres(at_rest) - 2.0).abs() < 1e-12);
+    }
 
     /// The DESIGN.md §3 case: a steel rod (7850 kg/m^3) of L/D = 3 with a hemispherical
     /// nose into 6061-T6511-like aluminium.

@@ -232,6 +232,11 @@ pub fn plot(dir: &Path, mcap: Option<&Path>) -> Result<Vec<PathBuf>, PlotError> 
             ("stabilisation work", CYAN, versus("stabilisation_J", 1.0)),
             ("wall work", MAGENTA, versus("wall_J", 1.0)),
             ("contact work", YELLOW, versus("contact_J", 1.0)),
+            (
+                "viscous work",
+                RGBColor(255, 140, 0),
+                versus("viscous_J", 1.0),
+            ),
             ("total", BLACK, versus("total_J", 1.0)),
         ],
         false,

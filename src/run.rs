@@ -58,6 +58,8 @@ pub struct BodyMetricsCm {
     /// Radius of the initial bottom layer (cm), see
     /// [`CylinderMetrics::radius_bottom_layer`].
     pub radius_bottom_layer_cm: f64,
+    /// Footprint radius averaged around the rim (cm), see [`CylinderMetrics::radius_rim`].
+    pub radius_rim_cm: f64,
     /// Impact-face roughness (per lattice step), see [`CylinderMetrics::face_roughness`].
     pub face_roughness: f64,
 }
@@ -71,6 +73,7 @@ impl From<CylinderMetrics> for BodyMetricsCm {
             radius_centres_cm: m.radius_centres * 100.0,
             radius_max_cm: m.radius_max * 100.0,
             radius_bottom_layer_cm: m.radius_bottom_layer * 100.0,
+            radius_rim_cm: m.radius_rim * 100.0,
             face_roughness: m.face_roughness,
         }
     }

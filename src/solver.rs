@@ -30,7 +30,7 @@ use crate::material::deviatoric;
 use crate::neighbours::{NeighbourList, SearchGroup, VerletSearch};
 use crate::particles::{Body, Particles};
 use crate::scatter::{Scatter, TASKS};
-use crate::scenario::{Boundary, Discretisation, Motion, Scenario, UnresolvedBasis};
+use crate::scenario::{Boundary, BulkViscosity, Discretisation, Motion, Scenario, UnresolvedBasis};
 
 /// The stages of one step, in the order they run (DESIGN.md §2).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -121,6 +121,8 @@ pub struct EnergyLedger {
     pub gravity: f64,
     /// Work of the VC correction, see [`Energies::vc_correction`].
     pub vc_correction: f64,
+    /// Work dissipated by the bulk viscosity, see [`Energies::viscous`].
+    pub viscous: f64,
 }
 
 /// The energies at the current full step (J), each computed on its own.
@@ -145,6 +147,9 @@ pub struct Energies {
     pub contact: f64,
     /// Potential energy of gravity relative to the start, `-sum_steps sum_I m_I g . v^n_I dt`.
     pub gravity: f64,
+    /// Work dissipated by the artificial bulk viscosity, `sum_steps sum_L V_L q_L (-tr D_L)
+    /// dt` ([`crate::scenario::BulkViscosity`]); zero when it is off.
+    pub viscous: f64,
     /// Work done against the variationally consistent correction of the test gradients,
     /// `sum_steps sum_L V_L sigma_L : (sum_I v_I (x) (B^_I - B_I)(x_L)) dt` with the
     /// mid-step stress: the corrected force is no longer the gradient of the stored and
@@ -153,8 +158,8 @@ pub struct Energies {
     /// it; `total + vc_correction` is what such a scheme conserves. Zero for the other
     /// schemes.
     pub vc_correction: f64,
-    /// `kinetic + elastic + plastic + stabilisation + wall + contact + gravity`: constant for a
-    /// conservative discretisation.
+    /// `kinetic + elastic + plastic + stabilisation + wall + contact + gravity + viscous`:
+    /// constant for a conservative discretisation.
     pub total: f64,
 }
 
@@ -304,6 +309,11 @@ pub struct Simulation {
     pub contact: KernelContact,
     /// Gravitational acceleration (m/s^2).
     pub gravity: DVec3,
+    /// Artificial bulk viscosity (off when both coefficients are zero).
+    pub bulk_viscosity: BulkViscosity,
+    /// `tr D` of each node in the last stress update (1/s), kept for the bulk viscosity;
+    /// empty when it is off.
+    volumetric_rate: Vec<f64>,
     /// Linear and angular momentum (about the centre of mass) of each free rigid body at the
     /// last half step; unused for the other bodies.
     rigid_momentum: Vec<(DVec3, DVec3)>,
@@ -407,6 +417,8 @@ impl Simulation {
             },
             contact,
             gravity: scenario.gravity,
+            bulk_viscosity: scenario.bulk_viscosity,
+            volumetric_rate: Vec::new(),
             rigid_momentum,
             rigid_spin,
             rigid_rotation: vec![DQuat::IDENTITY; scenario.bodies.len()],
@@ -606,7 +618,9 @@ impl Simulation {
     /// with the tangent (DNI: 0.72 cm). The work done on the stabilisation stresses, stored
     /// and dissipated, is booked as [`Energies::stabilisation`].
     ///
-    /// The VC boundary points' area vectors advance with the nodes' velocity gradients.
+    /// The VC boundary points' area vectors advance with the nodes' velocity gradients. With
+    /// a bulk viscosity, each node's `tr D` is kept for its viscous pressure `q`, and the
+    /// work `V q (-tr D) dt` is booked as [`Energies::viscous`].
     fn update_stress(&mut self) {
         let dt = self.dt;
         let kind = self.discretisation.integration;
@@ -630,6 +644,14 @@ impl Simulation {
         } else {
             (0..p.len()).map(|_| None).collect()
         };
+        let viscous = self.bulk_viscosity.on();
+        self.volumetric_rate
+            .resize(if viscous { p.len() } else { 0 }, 0.0);
+        let mut rate_out: Vec<Option<&mut f64>> = if viscous {
+            self.volumetric_rate.iter_mut().map(Some).collect()
+        } else {
+            (0..p.len()).map(|_| None).collect()
+        };
         let mut stabilisation_out: Vec<Option<(&mut [DMat3; 3], &mut f64)>> = if kind.stabilised() {
             self.stabilisation_stress
                 .iter_mut()
@@ -647,9 +669,10 @@ impl Simulation {
             .zip(p.body.par_iter())
             .zip(gradient_out.par_iter_mut())
             .zip(stabilisation_out.par_iter_mut())
+            .zip(rate_out.par_iter_mut())
             .enumerate()
             .for_each(
-                |(node, ((((((stress, eps_p), volume), work), &body), l_out), sigma_s))| {
+                |(node, (((((((stress, eps_p), volume), work), &body), l_out), sigma_s), rate))| {
                     let row = neighbours.row(node);
                     let range = neighbours.row_range(node);
                     let l = row_gradient(row, &op.trial[range.clone()], velocity);
@@ -678,6 +701,9 @@ impl Simulation {
                         }
                     }
                     let trace_d = l.x_axis.x + l.y_axis.y + l.z_axis.z;
+                    if let Some(rate) = rate {
+                        **rate = trace_d;
+                    }
                     *volume *= (dt * trace_d).exp();
                     *work += update.plastic_work_density * *volume;
                     if let Some((l_out, power)) = l_out {
@@ -689,6 +715,17 @@ impl Simulation {
                     }
                 },
             );
+        if viscous {
+            self.ledger.viscous -= dt
+                * (0..self.particles.len())
+                    .into_par_iter()
+                    .map(|i| {
+                        self.viscous_pressure(i)
+                            * self.volumetric_rate[i]
+                            * self.particles.volume[i]
+                    })
+                    .sum::<f64>();
+        }
         if keep_gradient {
             self.facets.advance(&self.velocity_gradient, dt);
             self.ledger.vc_correction += dt * self.vc_power.par_iter().sum::<f64>();
@@ -698,7 +735,8 @@ impl Simulation {
     /// Stage 5: `f_I = sum_L B_I(x_L)^T sigma_L V_L + sum_L sum_k W_Lk sigma^s_Lk S_I(x_L) e_k`
     /// with the test gradients `B` ([`GradientOperator::test_gradients`]) and, for the
     /// stabilised schemes, the stabilisation operators `S` and weights `W`
-    /// ([`crate::integration`]). Scattered from the rows of `L` in a fixed order
+    /// ([`crate::integration`]); with a bulk viscosity, `sigma_L - q_L 1` in place of
+    /// `sigma_L` ([`BulkViscosity`]). Scattered from the rows of `L` in a fixed order
     /// ([`Scatter`]), so the force is bitwise the same whatever the number of threads.
     fn internal_force(&mut self) {
         let n = self.nodes();
@@ -709,8 +747,11 @@ impl Simulation {
         let op = &self.operator;
         let gradients = op.test_gradients();
         let stabilisation = &self.stabilisation_stress;
+        let (bulk, rate, bodies) = (&self.bulk_viscosity, &self.volumetric_rate, &self.bodies);
+        let q = |node: usize| viscous_pressure(bulk, p, bodies, rate, node);
         self.force_scatter.add(n, n, &mut self.force, |node, f| {
-            let sv = p.stress[node] * p.volume[node];
+            let sv =
+                (p.stress[node] - DMat3::from_diagonal(DVec3::splat(q(node)))) * p.volume[node];
             let row = neighbours.row(node);
             let range = neighbours.row_range(node);
             for (&j, g) in row.iter().zip(&gradients[range.clone()]) {
@@ -777,7 +818,8 @@ impl Simulation {
 
     /// `dt = cfl * min_L (V_L^(1/3) / c_L)` with `c = sqrt((K + 4G/3) / rho)` at the
     /// current density `rho = m / V` (DESIGN.md §2.9), divided per node by the
-    /// stabilisation's stiffening ([`GradientOperator::stiffening`]).
+    /// stabilisation's stiffening ([`GradientOperator::stiffening`]); with a bulk viscosity,
+    /// `V^(1/3) / (Q + sqrt(Q^2 + c^2))` ([`BulkViscosity::signal_speed`]).
     pub fn stable_time_step(&self) -> f64 {
         let p = &self.particles;
         let min = (0..p.len())
@@ -793,7 +835,27 @@ impl Simulation {
         let body = &self.bodies[p.body[i] as usize];
         let c = body.material.wave_speed(p.mass[i] / p.volume[i]);
         let stiffening = self.operator.stiffening.get(i).copied().unwrap_or(1.0);
-        p.volume[i].cbrt() / (c * stiffening)
+        let l = p.volume[i].cbrt();
+        let c = c * stiffening;
+        match self.volumetric_rate.get(i) {
+            Some(&trace_d) => {
+                let q = self.bulk_viscosity.signal_speed(l, c, trace_d);
+                l / (q + (q * q + c * c).sqrt())
+            }
+            None => l / c,
+        }
+    }
+
+    /// Node `i`'s bulk-viscosity pressure `q` (Pa) at its last `tr D`
+    /// ([`BulkViscosity::pressure`]); zero when the viscosity is off.
+    fn viscous_pressure(&self, i: usize) -> f64 {
+        viscous_pressure(
+            &self.bulk_viscosity,
+            &self.particles,
+            &self.bodies,
+            &self.volumetric_rate,
+            i,
+        )
     }
 
     /// Stage 8: `v^{n+1/2} = v^{n-1/2} + dt (f^c + m g - f_int) / m` for the nodes of
@@ -999,6 +1061,7 @@ impl Simulation {
             contact,
             gravity,
             vc_correction,
+            viscous,
         } = self.ledger;
         Energies {
             kinetic,
@@ -1008,10 +1071,28 @@ impl Simulation {
             wall,
             contact,
             gravity,
+            viscous,
             vc_correction,
-            total: kinetic + elastic + plastic + stabilisation + wall + contact + gravity,
+            total: kinetic + elastic + plastic + stabilisation + wall + contact + gravity + viscous,
         }
     }
+}
+
+/// [`BulkViscosity::pressure`] at node `i` of `p` with the `tr D` of `volumetric_rate`
+/// (zero where it has no entry: the viscosity is off).
+fn viscous_pressure(
+    bulk: &BulkViscosity,
+    p: &Particles,
+    bodies: &[Body],
+    volumetric_rate: &[f64],
+    i: usize,
+) -> f64 {
+    let Some(&trace_d) = volumetric_rate.get(i) else {
+        return 0.0;
+    };
+    let rho = p.mass[i] / p.volume[i];
+    let c = bodies[p.body[i] as usize].material.wave_speed(rho);
+    bulk.pressure(rho, p.volume[i].cbrt(), c, trace_d)
 }
 
 /// Total mass and centre of mass of `nodes`.

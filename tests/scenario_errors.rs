@@ -285,6 +285,35 @@ fn rejects_cfl_out_of_range() {
     parse(&with(TAYLOR, "cfl: 0.5", "cfl: 1.0")).expect("cfl = 1 is allowed");
 }
 
+/// The bulk viscosity is off unless given; `--set` turns it on (into a file that does not
+/// mention it); a negative coefficient is rejected by name.
+#[test]
+fn bulk_viscosity_is_off_by_default_and_checked() {
+    assert!(!parse(TAYLOR).expect("ok").bulk_viscosity.on());
+    let s = set(
+        TAYLOR,
+        &["bulk_viscosity.quadratic=1.5", "bulk_viscosity.linear=0.06"],
+    )
+    .expect("ok");
+    assert_eq!(
+        s.bulk_viscosity,
+        BulkViscosity {
+            quadratic: 1.5,
+            linear: 0.06
+        }
+    );
+    let t = with(
+        TAYLOR,
+        "    bodies: [(",
+        "    bulk_viscosity: (quadratic: 1.5, linear: -0.06),\n    bodies: [(",
+    );
+    rejected(
+        &t,
+        "bulk_viscosity.linear",
+        &["bulk-viscosity", ">= 0", "-0.06"],
+    );
+}
+
 #[test]
 fn rejects_non_positive_output_interval() {
     let t = with(TAYLOR, "output_interval: 1e-6", "output_interval: -1e-6");

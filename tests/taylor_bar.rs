@@ -15,14 +15,15 @@
 //!   The schemes without a full-resolution run (NSNI, MSNNI, VC-SNNI) are held to their
 //!   table sibling's value: VC-MSNNI for both stabilised schemes, SNNI for VC-SNNI.
 //!   VC-NSNI is unstable at the scenario's CFL 0.5 (the full-resolution run fails at
-//!   18.9 µs, the coarse one at 78.9 µs, with the energy growing; see the README); it is
-//!   tested at CFL 0.25, where the coarse bar runs through, against VC-MSNNI's value (at
-//!   CFL 0.25 the full-resolution run fails too, at 65.7 µs, so it has no 80 µs value).
+//!   18.9 µs, the coarse one at 78.9 µs, with the energy growing; see the README); with
+//!   the bulk viscosity at LS-DYNA's defaults the coarse bar runs through at CFL 0.5, and
+//!   that is what is tested, against VC-MSNNI's value (the full-resolution run fails with
+//!   it too, at 37.7 µs, so it has no 80 µs value of its own).
 //! - **face roughness**: the stabilised schemes' impact face is smooth (below 0.35 lattice
 //!   steps); DNI's and SNNI's is not (above 0.5), as the seed reports (full resolution:
 //!   DNI 0.96, SNNI 0.89, VC-MSNNI 0.26).
-//! - **energy**: `initial kinetic = kinetic + elastic + plastic + stabilisation + wall`, each
-//!   computed on its own, within 2 %. For the VC schemes, whose corrected test gradients
+//! - **energy**: `initial kinetic = kinetic + elastic + plastic + stabilisation + wall
+//!   (+ viscous)`, each computed on its own, within 2 %. For the VC schemes, whose corrected test gradients
 //!   make the force non-conservative, the work of the correction (`vc_correction`) is
 //!   taken out first: the rest must close within the same 2 %.
 
@@ -65,14 +66,14 @@ fn check(integration: &str, (radius_cm, height_cm): (f64, f64), smooth_face: boo
     );
 }
 
-/// [`check`] with further scenario overrides.
+/// [`check`] with further scenario overrides; returns the run.
 fn check_with(
     integration: &str,
     extra: &[&str],
     (radius_cm, height_cm): (f64, f64),
     smooth_face: bool,
     energy: f64,
-) {
+) -> RunResult {
     let result = run_coarse(integration, extra);
     let s = &result.summary;
     let bar = &s.metrics["bar"];
@@ -127,6 +128,7 @@ fn check_with(
     }
     // The bar has come to rest: almost all the kinetic energy went into plastic work.
     assert!(e.last.kinetic < 0.02 * e.initial_kinetic);
+    result
 }
 
 #[test]
@@ -159,9 +161,20 @@ fn coarse_taylor_bar_vc_snni() {
     check("VcSnni", SNNI, false, 0.02);
 }
 
+/// VC-NSNI with the bulk viscosity at LS-DYNA's defaults (`Q1 = 1.5`, `Q2 = 0.06`), at the
+/// scenario's CFL 0.5. The viscosity dissipates (about 1.5 % of the initial kinetic energy,
+/// most of it at the impact), and only in compression, so its work is positive.
 #[test]
-fn coarse_taylor_bar_vc_nsni_at_cfl_quarter() {
-    check_with("VcNsni", &["cfl=0.25"], VC_MSNNI, true, 0.02);
+fn coarse_taylor_bar_vc_nsni_with_bulk_viscosity() {
+    let result = check_with(
+        "VcNsni",
+        &["bulk_viscosity.quadratic=1.5", "bulk_viscosity.linear=0.06"],
+        VC_MSNNI,
+        true,
+        0.02,
+    );
+    let e = &result.summary.energy;
+    assert!(e.last.viscous > 0.005 * e.initial_kinetic, "{:?}", e.last);
 }
 
 /// The coarse SNNI bar on the kinematic rigid plane (`coarse_taylor_bar_snni`, measured

@@ -38,7 +38,7 @@ impl Recorder for SummaryRecorder {
 /// The header of `history.csv`.
 pub const HISTORY_HEADER: &str =
     "time_s,height_m,radius_m,penetration_depth_m,projectile_velocity_m_s,kinetic_J,elastic_J,\
-plastic_J,internal_J,stabilisation_J,wall_J,contact_J,gravity_J,total_J";
+plastic_J,internal_J,stabilisation_J,wall_J,contact_J,gravity_J,viscous_J,total_J";
 
 /// `history` as the text of `history.csv`.
 pub fn history_csv(history: &[HistoryRow]) -> String {
@@ -47,7 +47,7 @@ pub fn history_csv(history: &[HistoryRow]) -> String {
         let e = &r.energies;
         csv.push_str(&format!(
             "{:.9e},{:.9e},{:.9e},{:.9e},{:.9e},{:.9e},{:.9e},{:.9e},{:.9e},{:.9e},{:.9e},{:.9e},\
-             {:.9e},{:.9e}\n",
+             {:.9e},{:.9e},{:.9e}\n",
             r.time,
             r.height,
             r.radius,
@@ -61,6 +61,7 @@ pub fn history_csv(history: &[HistoryRow]) -> String {
             e.wall,
             e.contact,
             e.gravity,
+            e.viscous,
             e.total
         ));
     }
