@@ -36,8 +36,9 @@ pub struct CylinderMetrics {
     /// neighbours in it), plus half the in-plane lattice step. Unlike
     /// [`Self::radius_bottom_layer`], whose x and y extents are set by the one or two rim
     /// nodes nearest the lattice axes, and [`Self::radius_max`], set by the farthest one, it
-    /// weighs every rim node alike, so the staircase of a lattice cut to a circle (rim
-    /// nodes start between `R - 1.5 s` and `R - 0.5 s` from the axis) averages out.
+    /// weighs every rim node alike, so the staircase of a lattice cut to a circle (its rim
+    /// nodes start at different distances from the axis, up to about a step inside the
+    /// cylinder) averages out.
     pub radius_rim: f64,
     /// Roughness of the impact face, a measure of spurious (oscillatory) modes there: over
     /// the nodes of the initial bottom layer that have all four in-plane lattice neighbours

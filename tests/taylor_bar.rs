@@ -7,18 +7,22 @@
 //!
 //! Bands, and why:
 //! - **height** within 1 % of the full-resolution value of the same scheme: coarse and full
-//!   heights differ by 0.3 % (DNI), 0.25 % (SNNI) and 0.5 % (VC-MSNNI); 1 % also keeps
-//!   every scheme within 2 % of the experimental 1.651 cm (Wilkins & Guinan 1973).
+//!   heights differ by 0.3 % (DNI), 0.25 % (SNNI), 0.5 % (VC-MSNNI) and 0.1 % (VC-NSNI);
+//!   1 % also keeps every scheme within 2 % of the experimental 1.651 cm (Wilkins & Guinan
+//!   1973).
 //! - **radius** within 6 % of the full-resolution value: the coarse radius differs from the
-//!   full one by +0.9 % (DNI), +1.9 % (SNNI) and -4.1 % (VC-MSNNI, whose stabilisation
-//!   scales with the cell size), plus the 0.7 % that DNI's radius moves with round-off.
+//!   full one by +0.9 % (DNI), +1.9 % (SNNI), -4.1 % (VC-MSNNI, whose stabilisation
+//!   scales with the cell size) and -2.4 % (VC-NSNI), plus the 0.7 % that DNI's radius
+//!   moves with round-off.
 //!   The schemes without a full-resolution run (NSNI, MSNNI, VC-SNNI) are held to their
 //!   table sibling's value: VC-MSNNI for both stabilised schemes, SNNI for VC-SNNI.
 //!   VC-NSNI is unstable at the scenario's CFL 0.5 (the full-resolution run fails at
 //!   18.9 µs, the coarse one at 78.9 µs, with the energy growing; see the README); with
 //!   the bulk viscosity at LS-DYNA's defaults the coarse bar runs through at CFL 0.5, and
-//!   that is what is tested, against VC-MSNNI's value (the full-resolution run fails with
-//!   it too, at 37.7 µs, so it has no 80 µs value of its own).
+//!   that is what is tested, against the full-resolution run with the viscosity at CFL
+//!   0.25 (at CFL 0.5 that one fails, at 37.7 µs). On the coarse bar the step matters
+//!   little: CFL 0.25 without viscosity gives 0.706 / 1.662 cm, CFL 0.5 with it
+//!   0.702 / 1.663 cm.
 //! - **face roughness**: the stabilised schemes' impact face is smooth (below 0.35 lattice
 //!   steps); DNI's and SNNI's is not (above 0.5), as the seed reports (full resolution:
 //!   DNI 0.96, SNNI 0.89, VC-MSNNI 0.26).
@@ -37,6 +41,8 @@ use slrkpm::scenario::load;
 const DNI: (f64, f64) = (0.7271, 1.6490);
 const SNNI: (f64, f64) = (0.7190, 1.6486);
 const VC_MSNNI: (f64, f64) = (0.7072, 1.6552);
+/// VC-NSNI at full resolution with the bulk viscosity (`Q1 = 1.5`, `Q2 = 0.06`) at CFL 0.25.
+const VC_NSNI: (f64, f64) = (0.7194, 1.6605);
 /// Full resolution against the kernel-contact wall, `slrkpm run scenarios/taylor_bar.ron`
 /// (SNNI): the radius of the initial bottom layer (`radius_bottom_layer_cm`) and the height.
 const SNNI_WALL: (f64, f64) = (0.7737, 1.6429);
@@ -169,7 +175,7 @@ fn coarse_taylor_bar_vc_nsni_with_bulk_viscosity() {
     let result = check_with(
         "VcNsni",
         &["bulk_viscosity.quadratic=1.5", "bulk_viscosity.linear=0.06"],
-        VC_MSNNI,
+        VC_NSNI,
         true,
         0.02,
     );
