@@ -716,15 +716,17 @@ impl Simulation {
                 },
             );
         if viscous {
-            self.ledger.viscous -= dt
-                * (0..self.particles.len())
-                    .into_par_iter()
-                    .map(|i| {
-                        self.viscous_pressure(i)
-                            * self.volumetric_rate[i]
-                            * self.particles.volume[i]
-                    })
-                    .sum::<f64>();
+            let (p, rate) = (&self.particles, &self.volumetric_rate);
+            let bodies = &self.bodies;
+            let power: f64 = (0..p.len())
+                .into_par_iter()
+                .map(|i| {
+                    viscous_pressure(&self.bulk_viscosity, p, bodies, rate, i)
+                        * rate[i]
+                        * p.volume[i]
+                })
+                .sum();
+            self.ledger.viscous -= dt * power;
         }
         if keep_gradient {
             self.facets.advance(&self.velocity_gradient, dt);
@@ -844,18 +846,6 @@ impl Simulation {
             }
             None => l / c,
         }
-    }
-
-    /// Node `i`'s bulk-viscosity pressure `q` (Pa) at its last `tr D`
-    /// ([`BulkViscosity::pressure`]); zero when the viscosity is off.
-    fn viscous_pressure(&self, i: usize) -> f64 {
-        viscous_pressure(
-            &self.bulk_viscosity,
-            &self.particles,
-            &self.bodies,
-            &self.volumetric_rate,
-            i,
-        )
     }
 
     /// Stage 8: `v^{n+1/2} = v^{n-1/2} + dt (f^c + m g - f_int) / m` for the nodes of
