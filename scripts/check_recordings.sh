@@ -2,7 +2,7 @@
 # Check slrkpm's recordings with real clients, as a user would read them:
 #   - the MCAP file with the PyPI `mcap` reader (+ `mcap-ros2-support`) and `rerun mcap check`;
 #   - the README's Python example, run as written;
-#   - an `.rrd` file with `rerun rrd verify`;
+#   - an `.rrd` file with `rerun rrd verify`, and every metric and energy in it by name;
 #   - a live stream received by `rerun --bind 127.0.0.1 --port PORT --save F`: its content
 #     verified and compared equal to the `.rrd` file the same run saved.
 # The Python clients are installed into a venv outside the clone (SLRKPM_CI_VENV, default
@@ -40,6 +40,20 @@ echo "== MCAP and .rrd of a short run"
 "$py" scripts/check_mcap.py "$work/run/particles.mcap"
 "$rerun" mcap check --full "$work/run/particles.mcap"
 "$rerun" rrd verify "$work/run/run.rrd"
+# Every metric of summary.json and every energy of the MCAP /energies messages is a scalar
+# series of the same name in the .rrd.
+"$rerun" rrd print "$work/run/run.rrd" >"$work/rrd.txt" 2>&1
+"$py" - "$work/run/summary.json" "$work/rrd.txt" <<'PY'
+import json, sys
+summary = json.load(open(sys.argv[1]))
+printed = open(sys.argv[2]).read()
+wanted = [f"metrics/{body}/{name}" for body, m in summary["metrics"].items() for name in m]
+wanted += [f"energies/{name}" for name in summary["energy"]["last"]] + ["energies/internal"]
+missing = [w for w in wanted if w not in printed]
+if missing:
+    sys.exit(f"not in the .rrd: {', '.join(missing)}")
+print(f"rrd: all {len(wanted)} metric and energy series present")
+PY
 
 echo "== the README's Python example"
 awk '/^```python$/ { on = 1; next } /^```$/ { on = 0 } on' README.md >"$work/readme_example.py"

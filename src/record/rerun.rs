@@ -2,7 +2,9 @@
 //!
 //! Each body is the entity `bodies/<name>`, a `Points3D` with radii of half the body's
 //! spacing and colours from the chosen field ([`ColorBy`]); each cylindrical body's metrics
-//! are scalar series under `metrics/<name>/…` (cm) and the energies under `energies/…` (J).
+//! ([`CylinderMetrics`], every field) are scalar series under `metrics/<name>/…` (lengths in
+//! cm, the face roughness per lattice step) and the energies ([`Energies`], every field, and
+//! `internal`) under `energies/…` (J).
 //! Everything is logged on the `sim_time` timeline (simulated seconds) and the `step`
 //! sequence.
 
@@ -15,8 +17,10 @@ use rerun::sink::{FileSink, GrpcSink, LogSink};
 use rerun::{Color, Points3D, RecordingStream, RecordingStreamBuilder, Scalars};
 
 use super::{ColorBy, Frame, RecordError, Recorder};
+use crate::metrics::CylinderMetrics;
 use crate::particles::Body;
 use crate::run::Summary;
+use crate::solver::Energies;
 
 /// How long the end of the run waits for the viewer or file to take the last messages.
 const FLUSH_TIMEOUT: Duration = Duration::from_secs(30);
@@ -202,26 +206,59 @@ impl Recorder for RerunRecorder {
         }
         for (b, m) in &frame.metrics {
             let name = &self.bodies[*b].0;
+            // Every field, named as in `summary.json` (lengths in cm): the pattern lists them
+            // all, so a new metric does not compile until it is streamed too.
+            let CylinderMetrics {
+                height,
+                radius,
+                height_centres,
+                radius_centres,
+                radius_max,
+                radius_bottom_layer,
+                radius_rim,
+                face_roughness,
+            } = *m;
             for (quantity, value) in [
-                ("height_cm", m.height),
-                ("radius_cm", m.radius),
-                ("radius_max_cm", m.radius_max),
+                ("height_cm", 100.0 * height),
+                ("radius_cm", 100.0 * radius),
+                ("height_centres_cm", 100.0 * height_centres),
+                ("radius_centres_cm", 100.0 * radius_centres),
+                ("radius_max_cm", 100.0 * radius_max),
+                ("radius_bottom_layer_cm", 100.0 * radius_bottom_layer),
+                ("radius_rim_cm", 100.0 * radius_rim),
+                ("face_roughness", face_roughness),
             ] {
                 s.log(
                     format!("metrics/{name}/{quantity}"),
-                    &Scalars::single(100.0 * value),
+                    &Scalars::single(value),
                 )
                 .map_err(|e| self.fail(e))?;
             }
         }
-        let e = &frame.history.energies;
+        let Energies {
+            kinetic,
+            elastic,
+            plastic,
+            stabilisation,
+            wall,
+            contact,
+            gravity,
+            viscous,
+            vc_correction,
+            total,
+        } = frame.history.energies;
         for (quantity, value) in [
-            ("kinetic", e.kinetic),
-            ("elastic", e.elastic),
-            ("plastic", e.plastic),
-            ("internal", e.elastic + e.plastic),
-            ("wall", e.wall),
-            ("total", e.total),
+            ("kinetic", kinetic),
+            ("elastic", elastic),
+            ("plastic", plastic),
+            ("internal", elastic + plastic),
+            ("stabilisation", stabilisation),
+            ("wall", wall),
+            ("contact", contact),
+            ("gravity", gravity),
+            ("viscous", viscous),
+            ("vc_correction", vc_correction),
+            ("total", total),
         ] {
             s.log(format!("energies/{quantity}"), &Scalars::single(value))
                 .map_err(|e| self.fail(e))?;
