@@ -155,15 +155,20 @@ impl J2Material {
         let s = deviatoric(stress);
         p * p / (2.0 * self.bulk_modulus()) + double_dot(&s, &s) / (4.0 * self.shear_modulus())
     }
+    /// Isotropic linear elasticity, `C : eps = lambda tr(eps) I + 2 G eps`, for a symmetric
+    /// `eps` (a strain or a rate of deformation).
+    pub fn elastic_stress(&self, eps: DMat3) -> DMat3 {
+        DMat3::from_diagonal(DVec3::splat(self.lame_lambda() * trace(&eps)))
+            + 2.0 * self.shear_modulus() * eps
+    }
+
     /// Objective elastic update over `dt` (steps 1 and 2 of [`Self::update_stress`]):
     /// `R sigma R^T + dt (lambda tr(D) I + 2 G D)`, with `R` the Hughes–Winget rotation of the
     /// spin `w` and `d` the rate of deformation.
     pub fn elastic_update(&self, stress: &DMat3, w: DMat3, d: DMat3, dt: f64) -> DMat3 {
         let r = hughes_winget_rotation(w, dt);
         let rotated = r * *stress * r.transpose();
-        let increment = DMat3::from_diagonal(DVec3::splat(self.lame_lambda() * trace(&d)))
-            + 2.0 * self.shear_modulus() * d;
-        symmetrize(&(rotated + dt * increment))
+        symmetrize(&(rotated + dt * self.elastic_stress(d)))
     }
 
     /// Objective update over `dt` with the J2 continuum tangent of a node that is flowing

@@ -30,7 +30,9 @@ use crate::material::deviatoric;
 use crate::neighbours::{NeighbourList, SearchGroup, VerletSearch};
 use crate::particles::{Body, Particles};
 use crate::scatter::{Scatter, TASKS};
-use crate::scenario::{Boundary, BulkViscosity, Discretisation, Motion, Scenario, UnresolvedBasis};
+use crate::scenario::{
+    Boundary, BulkViscosity, Discretisation, IntegrationKind, Motion, Scenario, UnresolvedBasis,
+};
 
 /// The stages of one step, in the order they run (DESIGN.md §2).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -734,43 +736,103 @@ impl Simulation {
         }
     }
 
-    /// Stage 5: `f_I = sum_L B_I(x_L)^T sigma_L V_L + sum_L sum_k W_Lk sigma^s_Lk S_I(x_L) e_k`
-    /// with the test gradients `B` ([`GradientOperator::test_gradients`]) and, for the
-    /// stabilised schemes, the stabilisation operators `S` and weights `W`
-    /// ([`crate::integration`]); with a bulk viscosity, `sigma_L - q_L 1` in place of
-    /// `sigma_L` ([`BulkViscosity`]). Scattered from the rows of `L` in a fixed order
-    /// ([`Scatter`]), so the force is bitwise the same whatever the number of threads.
+    /// Stage 5: the internal force of the nodes' stresses ([`assemble_internal_force`]), with
+    /// a bulk viscosity `sigma_L - q_L 1` in place of `sigma_L` ([`BulkViscosity`]).
     fn internal_force(&mut self) {
-        let n = self.nodes();
-        let kind = self.discretisation.integration;
-        let beta = self.discretisation.beta;
         let p = &self.particles;
-        let neighbours = &self.neighbours;
-        let op = &self.operator;
-        let gradients = op.test_gradients();
         let stabilisation = &self.stabilisation_stress;
         let (bulk, rate, bodies) = (&self.bulk_viscosity, &self.volumetric_rate, &self.bodies);
-        let q = |node: usize| viscous_pressure(bulk, p, bodies, rate, node);
-        self.force_scatter.add(n, n, &mut self.force, |node, f| {
-            let sv =
-                (p.stress[node] - DMat3::from_diagonal(DVec3::splat(q(node)))) * p.volume[node];
-            let row = neighbours.row(node);
-            let range = neighbours.row_range(node);
-            for (&j, g) in row.iter().zip(&gradients[range.clone()]) {
-                f[j as usize] += sv * *g;
-            }
-            if kind.stabilised() {
-                let w = stabilisation_weights(kind, p.volume[node], beta)
-                    * op.stabilisation_scale[node];
-                let [s0, s1, s2] = stabilisation[node];
-                let (s0, s1, s2) = (s0 * w.x, s1 * w.y, s2 * w.z);
-                for (&j, h) in row.iter().zip(&op.second[range]) {
-                    f[j as usize] += s0 * DVec3::new(h[0], h[3], h[5])
-                        + s1 * DVec3::new(h[3], h[1], h[4])
-                        + s2 * DVec3::new(h[5], h[4], h[2]);
+        assemble_internal_force(
+            self.discretisation.integration,
+            self.discretisation.beta,
+            p,
+            &self.neighbours,
+            &self.operator,
+            &mut self.force_scatter,
+            &mut self.force,
+            |node| {
+                let q = viscous_pressure(bulk, p, bodies, rate, node);
+                p.stress[node] - DMat3::from_diagonal(DVec3::splat(q))
+            },
+            |node| stabilisation[node],
+        );
+    }
+
+    /// The highest angular frequency `omega_max` of the linearised semi-discrete system
+    /// `M u'' + K u = 0` about the current configuration, by `iterations` steps of power
+    /// iteration on `M^-1 K` from a fixed start. `K` is the internal force of this step's
+    /// operator (stage 5: test and trial gradients, stabilisation with its weights) with
+    /// each body's elastic moduli, so where the material flows plastically it bounds the
+    /// tangent's frequency from above; contact, walls and the bulk viscosity are left out.
+    /// The central-difference step is stable while `dt omega_max <= 2` (Belytschko, Liu &
+    /// Moran, *Nonlinear Finite Elements for Continua and Structures*, §6.3), so
+    /// `dt omega_max / 2` is the margin left by [`Self::stable_time_step`]. Needs the
+    /// operator of a built step ([`Self::check_initial_discretisation`] or a
+    /// [`Self::step`]); 0 for a body without deformable nodes.
+    pub fn highest_frequency(&self, iterations: usize) -> f64 {
+        let n = self.nodes();
+        let p = &self.particles;
+        let bodies = &self.bodies;
+        let kind = self.discretisation.integration;
+        let neighbours = &self.neighbours;
+        let op = &self.operator;
+        let material = |node: usize| &bodies[p.body[node] as usize].material;
+        let free = |node: usize| !bodies[p.body[node] as usize].rigid();
+        let m_norm = |u: &[DVec3]| -> f64 {
+            u.par_iter()
+                .zip(p.mass.par_iter())
+                .map(|(v, m)| m * v.length_squared())
+                .sum::<f64>()
+                .sqrt()
+        };
+        // A start with every mode in it: a fixed pseudo-random field on the free nodes.
+        let mut u: Vec<DVec3> = (0..n)
+            .map(|i| {
+                let x = i as f64;
+                let v = DVec3::new((1.1 * x).sin(), (2.3 * x).cos(), (0.7 * x + 0.3).sin());
+                if free(i) {
+                    v
+                } else {
+                    DVec3::ZERO
                 }
+            })
+            .collect();
+        let (mut scatter, mut force) = (Scatter::default(), Vec::new());
+        let mut lambda = 0.0;
+        for _ in 0..iterations {
+            let norm = m_norm(&u);
+            if norm == 0.0 {
+                return 0.0;
             }
-        });
+            u.par_iter_mut().for_each(|v| *v /= norm);
+            let strain = |l: DMat3| 0.5 * (l + l.transpose());
+            assemble_internal_force(
+                kind,
+                self.discretisation.beta,
+                p,
+                neighbours,
+                op,
+                &mut scatter,
+                &mut force,
+                |node| {
+                    let range = neighbours.row_range(node);
+                    let l = row_gradient(neighbours.row(node), &op.trial[range], &u);
+                    material(node).elastic_stress(strain(l))
+                },
+                |node| {
+                    let range = neighbours.row_range(node);
+                    let ls =
+                        row_stabilisation_gradients(neighbours.row(node), &op.second[range], &u);
+                    ls.map(|lk| material(node).elastic_stress(strain(lk)))
+                },
+            );
+            u.par_iter_mut()
+                .zip(force.par_iter())
+                .enumerate()
+                .for_each(|(i, (v, f))| *v = if free(i) { *f / p.mass[i] } else { DVec3::ZERO });
+            lambda = m_norm(&u);
+        }
+        lambda.sqrt()
     }
 
     /// Stage 6: the stable step, shortened so as not to pass the end time (and so that the
@@ -1067,6 +1129,51 @@ impl Simulation {
             total: kinetic + elastic + plastic + stabilisation + wall + contact + gravity + viscous,
         }
     }
+}
+
+/// Stage 5's assembly: `f_I = sum_L B_I(x_L)^T sigma_L V_L + sum_L sum_k W_Lk sigma^s_Lk
+/// S_I(x_L) e_k` with the test gradients `B` ([`GradientOperator::test_gradients`]) and,
+/// for the stabilised schemes, the stabilisation operators `S` and weights `W`
+/// ([`crate::integration`]), from the stress `stress(L)` and the stabilisation stresses
+/// `stabilisation(L)` of each node (called only when the scheme is stabilised). Scattered
+/// from the rows of `L` in a fixed order ([`Scatter`]), so the force is bitwise the same
+/// whatever the number of threads.
+#[allow(clippy::too_many_arguments)]
+fn assemble_internal_force(
+    kind: IntegrationKind,
+    beta: f64,
+    p: &Particles,
+    neighbours: &NeighbourList,
+    op: &GradientOperator,
+    scatter: &mut Scatter<DVec3>,
+    force: &mut Vec<DVec3>,
+    stress: impl Fn(usize) -> DMat3 + Sync,
+    stabilisation: impl Fn(usize) -> [DMat3; 3] + Sync,
+) {
+    let n = p.len();
+    let gradients = op.test_gradients();
+    scatter.add(n, n, force, |node, f| {
+        let row = neighbours.row(node);
+        if row.is_empty() {
+            return;
+        }
+        let sv = stress(node) * p.volume[node];
+        let range = neighbours.row_range(node);
+        for (&j, g) in row.iter().zip(&gradients[range.clone()]) {
+            f[j as usize] += sv * *g;
+        }
+        if kind.stabilised() {
+            let w =
+                stabilisation_weights(kind, p.volume[node], beta) * op.stabilisation_scale[node];
+            let [s0, s1, s2] = stabilisation(node);
+            let (s0, s1, s2) = (s0 * w.x, s1 * w.y, s2 * w.z);
+            for (&j, h) in row.iter().zip(&op.second[range]) {
+                f[j as usize] += s0 * DVec3::new(h[0], h[3], h[5])
+                    + s1 * DVec3::new(h[3], h[1], h[4])
+                    + s2 * DVec3::new(h[5], h[4], h[2]);
+            }
+        }
+    });
 }
 
 /// [`BulkViscosity::pressure`] at node `i` of `p` with the `tr D` of `volumetric_rate`

@@ -113,3 +113,69 @@ fn free_vibration_conserves_energy() {
         );
     }
 }
+
+/// The largest kinetic energy over `steps` steps at the fixed step `dt`, relative to the
+/// start, or `None` if the run stopped (a node ran away or the state became non-finite).
+fn kinetic_growth(integration: IntegrationKind, dt: f64, steps: usize) -> Option<f64> {
+    let mut sim = bar(integration);
+    // A small velocity with every mode in it: a fixed pseudo-random field.
+    sim.set_velocities(|x| {
+        let s = 1e3 * x;
+        1e-3 * DVec3::new(
+            (7.1 * s.x + 3.3 * s.y).sin(),
+            (5.3 * s.y + 2.9 * s.z).cos(),
+            (4.7 * s.z + 1.7 * s.x).sin(),
+        )
+    });
+    let initial = sim.initial_kinetic;
+    sim.check_initial_discretisation()
+        .expect("the bar's operator builds");
+    sim.cfl = 1.0;
+    sim.cfl = dt / sim.stable_time_step();
+    sim.dt = dt;
+    let mut largest: f64 = 1.0;
+    for _ in 0..steps {
+        sim.step().ok()?;
+        largest = largest.max(sim.energies().kinetic / initial);
+    }
+    Some(largest)
+}
+
+/// `Simulation::highest_frequency` against the central difference it is for: a linear
+/// system `M u'' + K u = 0` integrated by the central difference is stable for
+/// `dt omega_max <= 2` and grows without bound beyond (Belytschko, Liu & Moran, *Nonlinear
+/// Finite Elements for Continua and Structures*, §6.3). The free elastic bar, started from
+/// a small velocity with every mode in it, keeps its kinetic energy below twice the start
+/// over 400 steps at 0.97 times `2 / omega_max`, and at 1.03 times it the energy grows a
+/// thousandfold or the run stops: the estimate is sharp to 3 % on both sides. (Power
+/// iteration approaches `omega_max` from below, so an unconverged estimate would show as
+/// an unstable run at 0.97.) The scenario's own step, CFL 0.5, lies inside the limit.
+#[test]
+fn highest_frequency_is_the_central_difference_limit() {
+    for integration in [IntegrationKind::Snni, IntegrationKind::Nsni] {
+        let mut sim = bar(integration);
+        sim.check_initial_discretisation()
+            .expect("the bar's operator builds");
+        let omega = sim.highest_frequency(200);
+        let margin = 0.5 * sim.stable_time_step() * omega;
+        let limit = 2.0 / omega;
+        let below = kinetic_growth(integration, 0.97 * limit, 400);
+        let above = kinetic_growth(integration, 1.03 * limit, 400);
+        println!(
+            "{integration:?}: omega_max {omega:.4e} rad/s, CFL 0.5 gives dt omega / 2 = \
+             {margin:.3}; kinetic energy x{below:?} at 0.97 of the limit, x{above:?} at 1.03"
+        );
+        assert!(
+            margin < 1.0,
+            "{integration:?}: the CFL 0.5 step is unstable"
+        );
+        assert!(
+            below.is_some_and(|g| g < 2.0),
+            "{integration:?}: unstable below the limit"
+        );
+        assert!(
+            above.is_none_or(|g| g > 1e3),
+            "{integration:?}: stable above the limit"
+        );
+    }
+}
