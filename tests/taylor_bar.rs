@@ -44,8 +44,9 @@ const VC_MSNNI: (f64, f64) = (0.7072, 1.6552);
 /// VC-NSNI at full resolution with the bulk viscosity (`Q1 = 1.5`, `Q2 = 0.06`) at CFL 0.25.
 const VC_NSNI: (f64, f64) = (0.7194, 1.6605);
 /// Full resolution against the kernel-contact wall, `slrkpm run scenarios/taylor_bar.ron`
-/// (SNNI): the radius of the initial bottom layer (`radius_bottom_layer_cm`) and the height.
-const SNNI_WALL: (f64, f64) = (0.7737, 1.6429);
+/// (SNNI, the wall at four times the bar's modulus): the rim radius (`radius_rim_cm`) and
+/// the height.
+const SNNI_WALL: (f64, f64) = (0.7593, 1.6465);
 
 fn run_coarse(integration: &str, extra: &[&str]) -> RunResult {
     let mut overrides = vec![format!("discretisation.integration={integration}")];
@@ -183,19 +184,22 @@ fn coarse_taylor_bar_vc_nsni_with_bulk_viscosity() {
     assert!(e.last.viscous > 0.005 * e.initial_kinetic, "{:?}", e.last);
 }
 
-/// The coarse SNNI bar on the kinematic rigid plane (`coarse_taylor_bar_snni`, measured
-/// with the foundation's solver).
-const COARSE_SNNI_PLANE: (f64, f64) = (0.7325, 1.6527);
+/// The coarse SNNI bar on the kinematic rigid plane (`coarse_taylor_bar_snni`): rim radius
+/// (`radius_rim_cm`), farthest node (`radius_max_cm`) and height, in cm.
+const COARSE_SNNI_PLANE: (f64, f64, f64) = (0.7276, 0.7384, 1.6527);
 
 /// The wall as a rigid body in kernel contact, as in the seed (`taylor_bar_coarse_wall.ron`,
-/// SNNI): the height agrees with the rigid plane's within 1 %, the issue's target. The
-/// radius, measured on the initial bottom layer (`radius_bottom_layer_cm`, which follows the
-/// face wherever it is), is 2.2 % larger than on the plane here, 1.5 % at full resolution
-/// and 2.2 % on a finer lattice (README, "The wall"); the plane's inelastic stop of the
-/// nodes that reach it, 3.2 % of the kinetic energy here, is one difference between the
-/// walls. The run is held, like the schemes above, to the full-resolution run of the same
-/// wall (`taylor_bar.ron`): height within 1 %, radius within 6 %. Energy, contact work included,
-/// within 2 %; the wall takes no work (it does not move).
+/// SNNI, the wall at four times the bar's modulus), against the kinematic plane: the issue's
+/// target is that the two walls agree within 1 %, and here they do in height (measured
+/// −0.01 %), rim radius (the mean around the rim of the initial bottom layer, −0.88 %) and
+/// farthest node (−0.03 %). The bottom layer's x and y extents, set by the one or two rim
+/// nodes nearest the lattice axes, differ by −1.2 % on this lattice and are not held to
+/// 1 % (full resolution: +0.40 %). With the bar's own modulus for the wall the rim radius
+/// was 1.1 % larger than on the plane (README, "The wall"), so the test fails if the
+/// layer loses its stiffness. The run is held, like the schemes above, to the
+/// full-resolution run of the same wall (`taylor_bar.ron`): height within 1 %, rim radius
+/// within 6 % (measured −5.0 %). Energy, contact work included, within 2 %; the wall takes
+/// no work (it does not move).
 #[test]
 fn coarse_taylor_bar_kernel_contact_wall() {
     let scenario = load(Path::new("scenarios/taylor_bar_coarse_wall.ron"), &[])
@@ -209,13 +213,15 @@ fn coarse_taylor_bar_kernel_contact_wall() {
     let bar = &s.metrics["bar"];
     let e = &s.energy;
     println!(
-        "wall body: height {:.4} cm ({:+.2} % from the plane), face radius {:.4} cm ({:+.2} %), \
-         bottom-layer radius {:.4} cm, face roughness {:.3}, energy error {:.3} % (contact \
-         {:.3} %), {} steps, contact {:.1} ms/step",
+        "wall body: height {:.4} cm ({:+.2} % from the plane), rim radius {:.4} cm ({:+.2} %), \
+         farthest node {:.4} cm ({:+.2} %), bottom-layer radius {:.4} cm, face roughness \
+         {:.3}, energy error {:.3} % (contact {:.3} %), {} steps, contact {:.1} ms/step",
         bar.height_cm,
-        100.0 * (bar.height_cm / COARSE_SNNI_PLANE.1 - 1.0),
-        bar.radius_cm,
-        100.0 * (bar.radius_cm / COARSE_SNNI_PLANE.0 - 1.0),
+        100.0 * (bar.height_cm / COARSE_SNNI_PLANE.2 - 1.0),
+        bar.radius_rim_cm,
+        100.0 * (bar.radius_rim_cm / COARSE_SNNI_PLANE.0 - 1.0),
+        bar.radius_max_cm,
+        100.0 * (bar.radius_max_cm / COARSE_SNNI_PLANE.1 - 1.0),
         bar.radius_bottom_layer_cm,
         bar.face_roughness,
         100.0 * e.relative_error,
@@ -224,9 +230,11 @@ fn coarse_taylor_bar_kernel_contact_wall() {
         s.stage_milliseconds_per_step["contact"]
     );
     assert_eq!(s.status, "completed");
-    assert!((bar.height_cm / COARSE_SNNI_PLANE.1 - 1.0).abs() < 0.01);
+    assert!((bar.height_cm / COARSE_SNNI_PLANE.2 - 1.0).abs() < 0.01);
+    assert!((bar.radius_rim_cm / COARSE_SNNI_PLANE.0 - 1.0).abs() < 0.01);
+    assert!((bar.radius_max_cm / COARSE_SNNI_PLANE.1 - 1.0).abs() < 0.01);
     assert!((bar.height_cm / SNNI_WALL.1 - 1.0).abs() < 0.01);
-    assert!((bar.radius_bottom_layer_cm / SNNI_WALL.0 - 1.0).abs() < 0.06);
+    assert!((bar.radius_rim_cm / SNNI_WALL.0 - 1.0).abs() < 0.06);
     assert!(e.relative_error.abs() < 0.02);
     assert_eq!(e.last.wall, 0.0);
     assert!(e.last.kinetic < 0.02 * e.initial_kinetic);
