@@ -130,6 +130,7 @@ fn kinetic_growth(integration: IntegrationKind, dt: f64, steps: usize) -> Option
     let initial = sim.initial_kinetic;
     sim.check_initial_discretisation()
         .expect("the bar's operator builds");
+    // The step at CFL 1 (with the operator's stiffening), then the CFL that gives `dt`.
     sim.cfl = 1.0;
     sim.cfl = dt / sim.stable_time_step();
     sim.dt = dt;
