@@ -237,6 +237,16 @@ pub fn plot(dir: &Path, mcap: Option<&Path>) -> Result<Vec<PathBuf>, PlotError> 
                 RGBColor(255, 140, 0),
                 versus("viscous_J", 1.0),
             ),
+            (
+                "gravity potential",
+                RGBColor(128, 128, 128),
+                versus("gravity_J", 1.0),
+            ),
+            (
+                "VC correction work",
+                RGBColor(128, 0, 128),
+                versus("vc_correction_J", 1.0),
+            ),
             ("total", BLACK, versus("total_J", 1.0)),
         ],
         false,

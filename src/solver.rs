@@ -165,6 +165,39 @@ pub struct Energies {
     pub total: f64,
 }
 
+impl Energies {
+    /// Every energy with its name, in the order of `history.csv` and the Rerun series, with
+    /// `internal = elastic + plastic` after `plastic`. Taken apart field by field, so that
+    /// an energy added to the struct does not compile until it is named here.
+    pub fn named(&self) -> [(&'static str, f64); 11] {
+        let Self {
+            kinetic,
+            elastic,
+            plastic,
+            stabilisation,
+            wall,
+            contact,
+            gravity,
+            viscous,
+            vc_correction,
+            total,
+        } = *self;
+        [
+            ("kinetic", kinetic),
+            ("elastic", elastic),
+            ("plastic", plastic),
+            ("internal", elastic + plastic),
+            ("stabilisation", stabilisation),
+            ("wall", wall),
+            ("contact", contact),
+            ("gravity", gravity),
+            ("viscous", viscous),
+            ("vc_correction", vc_correction),
+            ("total", total),
+        ]
+    }
+}
+
 /// Why a step could not be completed.
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
 pub enum StepError {

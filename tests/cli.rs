@@ -66,10 +66,14 @@ fn run_writes_summary_and_history() {
     );
     let history = std::fs::read_to_string(dir.join("history.csv")).unwrap();
     let mut lines = history.lines();
-    assert!(lines
-        .next()
-        .unwrap()
-        .starts_with("time_s,height_m,radius_m,penetration_depth_m"));
+    let header = lines.next().unwrap();
+    assert!(header.starts_with("time_s,height_m,radius_m,penetration_depth_m"));
+    assert!(
+        header.ends_with("viscous_J,vc_correction_J,total_J"),
+        "{header}"
+    );
+    let columns = header.split(',').count();
+    assert!(history.lines().all(|l| l.split(',').count() == columns));
     let first: Vec<f64> = lines
         .next()
         .unwrap()

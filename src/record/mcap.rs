@@ -132,14 +132,13 @@ fn field_names<T: serde::Serialize>(value: &T) -> Vec<String> {
     }
 }
 
-/// The energies as the `/energies` message fields: [`Energies`] plus `internal` =
-/// elastic + plastic, as in `history.csv`.
+/// The energies as the `/energies` message fields, as in `history.csv`
+/// ([`Energies::named`]: every field plus `internal` = elastic + plastic).
 fn energies_value(e: &Energies) -> Map<String, Value> {
-    let Value::Object(mut map) = serde_json::to_value(e).expect("energies serialise") else {
-        unreachable!("energies serialise as an object")
-    };
-    map.insert("internal".into(), json!(e.elastic + e.plastic));
-    map
+    e.named()
+        .into_iter()
+        .map(|(name, value)| (name.to_string(), json!(value)))
+        .collect()
 }
 
 /// Channel ids of one body.

@@ -3,7 +3,7 @@
 //! Each body is the entity `bodies/<name>`, a `Points3D` with radii of half the body's
 //! spacing and colours from the chosen field ([`ColorBy`]); each cylindrical body's metrics
 //! ([`CylinderMetrics`], every field) are scalar series under `metrics/<name>/…` (lengths in
-//! cm, the face roughness per lattice step) and the energies ([`Energies`], every field, and
+//! cm, the face roughness per lattice step) and the energies ([`Energies::named`], every field, and
 //! `internal`) under `energies/…` (J).
 //! Everything is logged on the `sim_time` timeline (simulated seconds) and the `step`
 //! sequence.
@@ -20,7 +20,6 @@ use super::{ColorBy, Frame, RecordError, Recorder};
 use crate::metrics::CylinderMetrics;
 use crate::particles::Body;
 use crate::run::Summary;
-use crate::solver::Energies;
 
 /// How long the end of the run waits for the viewer or file to take the last messages.
 const FLUSH_TIMEOUT: Duration = Duration::from_secs(30);
@@ -235,31 +234,7 @@ impl Recorder for RerunRecorder {
                 .map_err(|e| self.fail(e))?;
             }
         }
-        let Energies {
-            kinetic,
-            elastic,
-            plastic,
-            stabilisation,
-            wall,
-            contact,
-            gravity,
-            viscous,
-            vc_correction,
-            total,
-        } = frame.history.energies;
-        for (quantity, value) in [
-            ("kinetic", kinetic),
-            ("elastic", elastic),
-            ("plastic", plastic),
-            ("internal", elastic + plastic),
-            ("stabilisation", stabilisation),
-            ("wall", wall),
-            ("contact", contact),
-            ("gravity", gravity),
-            ("viscous", viscous),
-            ("vc_correction", vc_correction),
-            ("total", total),
-        ] {
+        for (quantity, value) in frame.history.energies.named() {
             s.log(format!("energies/{quantity}"), &Scalars::single(value))
                 .map_err(|e| self.fail(e))?;
         }

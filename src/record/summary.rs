@@ -38,32 +38,28 @@ impl Recorder for SummaryRecorder {
 /// The header of `history.csv`.
 pub const HISTORY_HEADER: &str =
     "time_s,height_m,radius_m,penetration_depth_m,projectile_velocity_m_s,kinetic_J,elastic_J,\
-plastic_J,internal_J,stabilisation_J,wall_J,contact_J,gravity_J,viscous_J,total_J";
+plastic_J,internal_J,stabilisation_J,wall_J,contact_J,gravity_J,viscous_J,vc_correction_J,total_J";
 
-/// `history` as the text of `history.csv`.
+/// `history` as the text of `history.csv`: the row's metrics, then its energies
+/// ([`crate::solver::Energies::named`], one column each, named with the suffix `_J`).
 pub fn history_csv(history: &[HistoryRow]) -> String {
     let mut csv = format!("{HISTORY_HEADER}\n");
     for r in history {
-        let e = &r.energies;
-        csv.push_str(&format!(
-            "{:.9e},{:.9e},{:.9e},{:.9e},{:.9e},{:.9e},{:.9e},{:.9e},{:.9e},{:.9e},{:.9e},{:.9e},\
-             {:.9e},{:.9e},{:.9e}\n",
+        let metrics = [
             r.time,
             r.height,
             r.radius,
             r.penetration_depth,
             r.projectile_velocity,
-            e.kinetic,
-            e.elastic,
-            e.plastic,
-            e.elastic + e.plastic,
-            e.stabilisation,
-            e.wall,
-            e.contact,
-            e.gravity,
-            e.viscous,
-            e.total
-        ));
+        ];
+        let energies = r.energies.named().map(|(_, value)| value);
+        let row: Vec<String> = metrics
+            .iter()
+            .chain(&energies)
+            .map(|v| format!("{v:.9e}"))
+            .collect();
+        csv.push_str(&row.join(","));
+        csv.push('\n');
     }
     csv
 }
@@ -100,4 +96,25 @@ pub fn write_atomically(path: &Path, bytes: &[u8]) -> Result<(), RecordError> {
         let _ = std::fs::remove_file(&tmp);
         RecordError::file(path, e)
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::solver::Energies;
+
+    /// The header names the energies as [`Energies::named`] orders them.
+    #[test]
+    fn header_names_every_energy_in_order() {
+        let energies: Vec<String> = Energies::default()
+            .named()
+            .iter()
+            .map(|(name, _)| format!("{name}_J"))
+            .collect();
+        let expected = format!(
+            "time_s,height_m,radius_m,penetration_depth_m,projectile_velocity_m_s,{}",
+            energies.join(",")
+        );
+        assert_eq!(HISTORY_HEADER, expected);
+    }
 }
