@@ -3,8 +3,8 @@
 //! Each body is the entity `bodies/<name>`, a `Points3D` with radii of half the body's
 //! spacing and colours from the chosen field ([`ColorBy`]); each cylindrical body's metrics
 //! ([`CylinderMetrics`], every field) are scalar series under `metrics/<name>/…` (lengths in
-//! cm, the face roughness per lattice step) and the energies ([`Energies::named`], every field, and
-//! `internal`) under `energies/…` (J).
+//! cm, the face roughness per lattice step) and the energies
+//! ([`crate::solver::Energies::named`]: every field, and `internal`) under `energies/…` (J).
 //! Everything is logged on the `sim_time` timeline (simulated seconds) and the `step`
 //! sequence.
 
