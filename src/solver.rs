@@ -801,8 +801,11 @@ impl Simulation {
     /// Moran, *Nonlinear Finite Elements for Continua and Structures*, §6.3), so
     /// `dt omega_max / 2` is the margin left by [`Self::stable_time_step`]. Needs the
     /// operator of a built step ([`Self::check_initial_discretisation`] or a
-    /// [`Self::step`]); 0 for a body without deformable nodes.
+    /// [`Self::step`]); 0 for a body without deformable nodes or for no iterations.
     pub fn highest_frequency(&self, iterations: usize) -> f64 {
+        if iterations == 0 {
+            return 0.0;
+        }
         let n = self.nodes();
         let p = &self.particles;
         let bodies = &self.bodies;
@@ -830,15 +833,16 @@ impl Simulation {
                 }
             })
             .collect();
+        let strain = |l: DMat3| 0.5 * (l + l.transpose());
         let (mut scatter, mut force) = (Scatter::default(), Vec::new());
-        let mut lambda = 0.0;
+        // `norm` is `|u|_M`; after an iteration, `|M^-1 K u|_M` of the unit `u` before it,
+        // the Rayleigh-type estimate of `omega_max^2`.
+        let mut norm = m_norm(&u);
         for _ in 0..iterations {
-            let norm = m_norm(&u);
             if norm == 0.0 {
                 return 0.0;
             }
             u.par_iter_mut().for_each(|v| *v /= norm);
-            let strain = |l: DMat3| 0.5 * (l + l.transpose());
             assemble_internal_force(
                 kind,
                 self.discretisation.beta,
@@ -863,9 +867,9 @@ impl Simulation {
                 .zip(force.par_iter())
                 .enumerate()
                 .for_each(|(i, (v, f))| *v = if free(i) { *f / p.mass[i] } else { DVec3::ZERO });
-            lambda = m_norm(&u);
+            norm = m_norm(&u);
         }
-        lambda.sqrt()
+        norm.sqrt()
     }
 
     /// Stage 6: the stable step, shortened so as not to pass the end time (and so that the
