@@ -29,6 +29,18 @@
 //!   (+ viscous)`, each computed on its own, within 2 %. For the VC schemes, whose corrected test gradients
 //!   make the force non-conservative, the work of the correction (`vc_correction`) is
 //!   taken out first: the rest must close within the same 2 %.
+//!
+//! **End time.** The coarse runs stop at 40 µs ([`END_TIME`]), not the scenarios' 80 µs: the
+//! coarse bar has come to rest by about 30 µs (kinetic energy under 0.5 % of the initial),
+//! and from 40 to 80 µs its height and radius move by at most 0.1 % and 0.25 % (coarse SNNI:
+//! 1.6521 → 1.6527 cm, 0.7342 → 0.7325 cm; coarse VC-NSNI: 1.6642 → 1.6652 cm,
+//! 0.6991 → 0.6997 cm; `history.csv` of `slrkpm run scenarios/taylor_bar_coarse.ron`),
+//! well inside the bands above, so they are still held to the full-resolution values at
+//! 80 µs. Stopping at 40 µs halves the cost of this file, the longest part of CI. What the
+//! second half of the run used to catch, the slow energy pump of the stabilisation stresses
+//! at rest (the coarse VC-NSNI bar failed at 78.9 µs before the loading condition), is held
+//! at the material point by `stabilisation_stress_work_bounds_its_elastic_energy`
+//! (`tests/material_point.rs`), which fails with the old rule.
 
 use std::path::Path;
 
@@ -49,11 +61,20 @@ const SNNI_VISCOUS: (f64, f64) = (0.7193, 1.6517);
 /// the height.
 const SNNI_WALL: (f64, f64) = (0.7593, 1.6465);
 
+/// End time of the coarse runs (s); see the module docs for why it is half the scenarios'.
+const END_TIME: f64 = 40e-6;
+
+/// The coarse scenario `file` with the test's end time and `overrides`.
+fn coarse_scenario(file: &str, overrides: &[String]) -> slrkpm::scenario::Scenario {
+    let mut overrides = overrides.to_vec();
+    overrides.push(format!("end_time={END_TIME:e}"));
+    load(Path::new(file), &overrides).expect("the coarse scenario is valid")
+}
+
 fn run_coarse(integration: &str, extra: &[&str]) -> RunResult {
     let mut overrides = vec![format!("discretisation.integration={integration}")];
     overrides.extend(extra.iter().map(|s| s.to_string()));
-    let scenario = load(Path::new("scenarios/taylor_bar_coarse.ron"), &overrides)
-        .expect("the coarse scenario is valid");
+    let scenario = coarse_scenario("scenarios/taylor_bar_coarse.ron", &overrides);
     let options = RunOptions {
         out_dir: None,
         quiet: true,
@@ -99,7 +120,7 @@ fn check_with(
         s.steps
     );
     assert_eq!(s.status, "completed");
-    assert!(s.simulated_time >= 80e-6 * (1.0 - 1e-9));
+    assert!(s.simulated_time >= END_TIME * (1.0 - 1e-9));
     // The VC correction's own work is not a stored or dissipated energy; what remains once
     // it is accounted for must close like a conservative scheme's balance.
     let unexplained = e.relative_error + e.vc_correction_share;
@@ -191,26 +212,27 @@ fn coarse_taylor_bar_snni_with_bulk_viscosity() {
     assert!(e.last.viscous > 0.005 * e.initial_kinetic, "{:?}", e.last);
 }
 
-/// The coarse SNNI bar on the kinematic rigid plane (`coarse_taylor_bar_snni`): rim radius
-/// (`radius_rim_cm`), farthest node (`radius_max_cm`) and height, in cm.
-const COARSE_SNNI_PLANE: (f64, f64, f64) = (0.7276, 0.7384, 1.6527);
+/// The coarse SNNI bar on the kinematic rigid plane (`coarse_taylor_bar_snni`) at
+/// [`END_TIME`]: rim radius (`radius_rim_cm`), farthest node (`radius_max_cm`) and height,
+/// in cm.
+const COARSE_SNNI_PLANE: (f64, f64, f64) = (0.7289, 0.7401, 1.6521);
 
 /// The wall as a rigid body in kernel contact, as in the seed (`taylor_bar_coarse_wall.ron`,
 /// SNNI, the wall at four times the bar's modulus), against the kinematic plane: the issue's
-/// target is that the two walls agree within 1 %, and here they do in height (measured
-/// −0.01 %), rim radius (the mean around the rim of the initial bottom layer, −0.88 %) and
-/// farthest node (−0.03 %). The bottom layer's x and y extents, set by the one or two rim
-/// nodes nearest the lattice axes, differ by −1.2 % on this lattice and are not held to
-/// 1 % (full resolution: +0.40 %). With the bar's own modulus for the wall the rim radius
-/// was 1.1 % larger than on the plane (README, "The wall"), so the test fails if the
+/// target is that the two walls agree within 1 %, and here they do at 40 µs in height
+/// (measured −0.12 %), rim radius (the mean around the rim of the initial bottom layer,
+/// −0.93 %) and farthest node (−0.11 %); at 80 µs they did by −0.01 %, −0.88 % and
+/// −0.03 %. The bottom layer's x and y extents, set by the one or two rim nodes nearest the
+/// lattice axes, differ by −1.3 % on this lattice and are not held to 1 % (full
+/// resolution: +0.40 %). With the bar's own modulus for the wall the rim radius
+/// was 1.1 % larger than on the plane at 80 µs (README, "The wall"), so the test fails if the
 /// layer loses its stiffness. The run is held, like the schemes above, to the
 /// full-resolution run of the same wall (`taylor_bar.ron`): height within 1 %, rim radius
-/// within 6 % (measured −5.0 %). Energy, contact work included, within 2 %; the wall takes
+/// within 6 % (measured −4.9 %). Energy, contact work included, within 2 %; the wall takes
 /// no work (it does not move).
 #[test]
 fn coarse_taylor_bar_kernel_contact_wall() {
-    let scenario = load(Path::new("scenarios/taylor_bar_coarse_wall.ron"), &[])
-        .expect("the coarse wall scenario is valid");
+    let scenario = coarse_scenario("scenarios/taylor_bar_coarse_wall.ron", &[]);
     let options = RunOptions {
         out_dir: None,
         quiet: true,
