@@ -38,7 +38,9 @@
 //! 1.6521 → 1.6527 cm, 0.7342 → 0.7325 cm; coarse VC-NSNI: 1.6642 → 1.6652 cm,
 //! 0.6991 → 0.6997 cm; `history.csv` of `slrkpm run scenarios/taylor_bar_coarse.ron`),
 //! well inside the bands above, so they are still held to the full-resolution values at
-//! 80 µs. Stopping at 40 µs halves the cost of this file, the longest part of CI. What the
+//! 80 µs. This file is the longest part of CI: stopping at 40 µs took it from 2,152 s
+//! (the previous CI log, partly shared) to 1,653 s (warm and quiet), a quarter off rather
+//! than half, partly because VC-SNNI's 80 µs run, below, ends the file alone. What the
 //! second half of the run used to catch, the slow energy pump of the stabilisation stresses
 //! at rest (the coarse VC-NSNI bar failed at 78.9 µs before the loading condition), is held
 //! at the material point by `stabilisation_stress_work_bounds_its_elastic_energy`
