@@ -313,8 +313,7 @@ impl KernelContact {
                         let r = x[i] - x[j];
                         let d = r.length();
                         if d < own.radius {
-                            let (w, _) = Kernel::profile(own.kind, d / own.radius);
-                            let g = own.gradient(r);
+                            let (w, g) = own.value_and_gradient(r);
                             w_sum += w;
                             g_sum += g;
                             if b == a {

@@ -80,12 +80,19 @@ impl Kernel {
     /// Gradient `grad_x phi(x - x_I)` for the separation `r = x - x_I` (zero at `r = 0`).
     #[inline]
     pub fn gradient(&self, r: DVec3) -> DVec3 {
+        self.value_and_gradient(r).1
+    }
+
+    /// Value and gradient together, from one evaluation of the profile: `grad_x phi =
+    /// w'(z) r / (a |r|)` with `z = |r| / a` (zero at `r = 0`).
+    #[inline]
+    pub fn value_and_gradient(&self, r: DVec3) -> (f64, DVec3) {
         let d = r.length();
+        let (w, dw) = Self::profile(self.kind, d / self.radius);
         if d == 0.0 {
-            return DVec3::ZERO;
+            return (w, DVec3::ZERO);
         }
-        let (_, dw) = Self::profile(self.kind, d / self.radius);
-        r * (dw / (self.radius * d))
+        (w, r * (dw / (self.radius * d)))
     }
 
     /// Kernel value only, for the separation `r = x - x_I`.

@@ -229,7 +229,7 @@ pub fn values_at_offset(
 /// correction there, from the separations `x_0 - x_k`: the moment-matrix work of
 /// [`values_at_offset`] without the final product, for callers that fold that product into
 /// their own loop.
-#[inline]
+#[inline(always)]
 pub fn correction_at_offset(
     x: DVec3,
     offset: DVec3,
@@ -396,6 +396,7 @@ pub fn values_and_gradients(
 /// moment-matrix derivative is
 /// `d_d M = (e_{d+1} m_0^T + m_0 e_{d+1}^T) / a + sum H H^T d_d phi` with `m_0 = sum H phi`
 /// the first column of `M`, so only the kernel-derivative sums need accumulating.
+#[inline(always)]
 pub fn values_and_gradients_at(
     x: DVec3,
     separations: &Separations,
@@ -527,6 +528,7 @@ pub type Hessian = [f64; 6];
 /// `u = (x_I - x) / a`, Taylor's theorem gives `p(x_I) = sum_β a^|β| Q_β(u_I) D^β p(x)`, so
 /// `Psi_I^{∇α} = a^-2 (M^-1 e_α) . Q(u_I) phi_I` with `M = sum_I Q Q^T phi_I`. Only the
 /// moment matrix at `x` is formed: no derivative of it, and no derivative of the kernel.
+#[inline(always)]
 pub fn implicit_gradients_at(
     x: DVec3,
     separations: &Separations,
@@ -654,6 +656,7 @@ fn norm1_dense<const T: usize>(m: &[[f64; T]; T]) -> f64 {
 
 /// Inverse of a dense square matrix by Gauss–Jordan elimination with partial pivoting, or
 /// `None` if a pivot vanishes.
+#[inline(always)]
 fn invert_dense<const T: usize>(m: &[[f64; T]; T]) -> Option<[[f64; T]; T]> {
     let mut a = *m;
     let mut inv = [[0.0; T]; T];

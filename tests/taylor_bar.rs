@@ -40,7 +40,8 @@
 //! well inside the bands above, so they are still held to the full-resolution values at
 //! 80 µs. This file is the longest part of CI: stopping at 40 µs took it from 2,152 s
 //! (the previous CI log, partly shared) to 1,653 s (warm and quiet), a quarter off rather
-//! than half, partly because VC-SNNI's 80 µs run, below, ends the file alone. What the
+//! than half, partly because VC-SNNI's 80 µs run, below, ended the file alone. The runs now
+//! go one at a time ([`one_bar_at_a_time`]), each with both cores. What the
 //! second half of the run used to catch, the slow energy pump of the stabilisation stresses
 //! at rest (the coarse VC-NSNI bar failed at 78.9 µs before the loading condition), is held
 //! at the material point by `stabilisation_stress_work_bounds_its_elastic_energy`
@@ -49,6 +50,7 @@
 //! (see its test).
 
 use std::path::Path;
+use std::sync::{Mutex, MutexGuard};
 
 use slrkpm::run::{run, RunOptions, RunResult};
 use slrkpm::scenario::load;
@@ -70,6 +72,18 @@ const SNNI_WALL: (f64, f64) = (0.7593, 1.6465);
 /// End time of the coarse runs (s); see the module docs for why it is half the scenarios'.
 const END_TIME: f64 = 40e-6;
 
+/// Held by each coarse run for its whole length, so that the runs of this file go one at
+/// a time although the test harness starts two at once. Each run already keeps both cores
+/// busy through rayon's pool, and two bars of 8,460 nodes sharing it only contend for the
+/// cores and the caches: `coarse_taylor_bar_snni` and `..._snni_with_bulk_viscosity` took
+/// 169 s two at a time and 145 s one after the other (`--test-threads=2` and `1`, the same
+/// binary, one after the other on a quiet machine).
+fn one_bar_at_a_time() -> MutexGuard<'static, ()> {
+    static BAR: Mutex<()> = Mutex::new(());
+    // A failed test poisons the lock; the others still run, one at a time.
+    BAR.lock().unwrap_or_else(|poisoned| poisoned.into_inner())
+}
+
 /// The coarse scenario `file` with the test's end time, then `overrides` (which may set
 /// another).
 fn coarse_scenario(file: &str, overrides: &[String]) -> slrkpm::scenario::Scenario {
@@ -86,6 +100,7 @@ fn run_coarse(integration: &str, extra: &[&str]) -> RunResult {
         out_dir: None,
         quiet: true,
     };
+    let _one_at_a_time = one_bar_at_a_time();
     run(&scenario, &options).expect("the coarse bar runs to its end time")
 }
 
@@ -247,7 +262,10 @@ fn coarse_taylor_bar_kernel_contact_wall() {
         out_dir: None,
         quiet: true,
     };
-    let result = run(&scenario, &options).expect("the coarse bar runs to its end time");
+    let result = {
+        let _one_at_a_time = one_bar_at_a_time();
+        run(&scenario, &options).expect("the coarse bar runs to its end time")
+    };
     let s = &result.summary;
     let bar = &s.metrics["bar"];
     let e = &s.energy;

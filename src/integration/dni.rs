@@ -10,6 +10,7 @@ use crate::shape::{self, Separations, SingularMoment};
 
 /// `grad Psi_I(x_L)` for the nodes `row` of node `L` at `x_node`, written to `gradients`;
 /// `separations` and `values` are scratch.
+#[inline(always)]
 pub fn node_gradients(
     x_node: DVec3,
     row: &[u32],

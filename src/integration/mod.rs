@@ -34,6 +34,7 @@ pub mod vc;
 use glam::{DMat3, DVec3, DVec4};
 use rayon::prelude::*;
 
+use crate::kernel::Kernel;
 use crate::neighbours::{split_rows_mut, NeighbourList};
 use crate::particles::{Body, Particles};
 use crate::scatter::Scatter;
@@ -278,6 +279,121 @@ impl GradientOperator {
     }
 }
 
+/// What one node's operator is built from: the node's position and current volume, its row
+/// of neighbours, all positions, and its body's kernel.
+struct NodeOperands<'a> {
+    x: DVec3,
+    volume: f64,
+    row: &'a [u32],
+    positions: &'a [DVec3],
+    kernel: &'a Kernel,
+}
+
+/// The signature of [`node_operator`] and of its builds for wider vectors.
+type NodeOperator = unsafe fn(
+    IntegrationKind,
+    UnresolvedBasis,
+    &NodeOperands,
+    &mut Separations,
+    &mut Vec<f64>,
+    &mut [DVec3],
+    Option<&mut [Hessian]>,
+) -> Result<bool, SingularMoment>;
+
+/// One node's trial gradients (to `gradients`) and, for the stabilised schemes, its
+/// stabilisation operator (to `second`), by the scheme's base; `separations` and `scratch`
+/// are scratch. Returns whether a point of the node fell back to the constant basis.
+#[inline(always)]
+fn node_operator(
+    kind: IntegrationKind,
+    unresolved: UnresolvedBasis,
+    node: &NodeOperands,
+    separations: &mut Separations,
+    scratch: &mut Vec<f64>,
+    gradients: &mut [DVec3],
+    second: Option<&mut [Hessian]>,
+) -> Result<bool, SingularMoment> {
+    let NodeOperands {
+        x,
+        volume,
+        row,
+        positions,
+        kernel,
+    } = *node;
+    match (kind.base(), second) {
+        (IntegrationKind::Dni, _) => {
+            dni::node_gradients(x, row, positions, kernel, separations, scratch, gradients)
+                .map(|()| false)
+        }
+        (IntegrationKind::Nsni, Some(second)) => nsni::node_gradients(
+            x,
+            volume,
+            row,
+            positions,
+            kernel,
+            unresolved,
+            separations,
+            scratch,
+            gradients,
+            second,
+        ),
+        (_, second) => snni::node_gradients(
+            x,
+            volume,
+            row,
+            positions,
+            kernel,
+            unresolved,
+            separations,
+            scratch,
+            gradients,
+            second,
+        ),
+    }
+}
+
+/// [`node_operator`] compiled for AVX2 and FMA: the shape-function loops, written in
+/// lanes of [`crate::shape::LANES`], then run four doubles to an instruction instead of two.
+/// The results are bitwise the same: rustc never fuses a multiply and an add, nor reorders
+/// a sum, so only the width of the instructions changes (checked by
+/// `avx2_build_matches_the_baseline_bitwise`; the coarse Taylor bar's `history.csv` to 3 µs
+/// is identical for every scheme). The coarse SNNI bar to 10 µs spent 93 and 101 ms per step in
+/// the shape functions with it, against 115 and 141 without (the two builds alternated).
+///
+/// # Safety
+///
+/// The CPU must have AVX2 and FMA.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn node_operator_avx2(
+    kind: IntegrationKind,
+    unresolved: UnresolvedBasis,
+    node: &NodeOperands,
+    separations: &mut Separations,
+    scratch: &mut Vec<f64>,
+    gradients: &mut [DVec3],
+    second: Option<&mut [Hessian]>,
+) -> Result<bool, SingularMoment> {
+    node_operator(
+        kind,
+        unresolved,
+        node,
+        separations,
+        scratch,
+        gradients,
+        second,
+    )
+}
+
+/// The build of [`node_operator`] for the CPU this runs on.
+fn node_operator_for_this_cpu() -> NodeOperator {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma") {
+        return node_operator_avx2;
+    }
+    node_operator
+}
+
 /// The uncorrected trial gradients (and stabilisation operators) of every node; returns the
 /// number of nodes with a point on the constant basis.
 fn node_operators(
@@ -304,6 +420,7 @@ fn node_operators(
     } else {
         (0..rows.len()).map(|_| None).collect()
     };
+    let node_operator = node_operator_for_this_cpu();
     rows.into_par_iter()
         .zip(second_rows)
         .enumerate()
@@ -317,45 +434,25 @@ fn node_operators(
                     // A rigid body's node: no approximation of its own.
                     return Ok(0);
                 }
-                let x = particles.position[node];
-                let positions = &particles.position;
-                let kernel = &body.kernel;
-                let volume = particles.volume[node];
-                let result = match (kind.base(), row_second) {
-                    (IntegrationKind::Dni, _) => dni::node_gradients(
-                        x,
-                        row,
-                        positions,
-                        kernel,
+                let operands = NodeOperands {
+                    x: particles.position[node],
+                    volume: particles.volume[node],
+                    row,
+                    positions: &particles.position,
+                    kernel: &body.kernel,
+                };
+                // SAFETY: `node_operator_for_this_cpu` returns the AVX2 build only where the
+                // CPU has AVX2 and FMA; the baseline build is safe to call anywhere.
+                let result = unsafe {
+                    node_operator(
+                        kind,
+                        unresolved,
+                        &operands,
                         separations,
                         scratch,
                         row_gradients,
+                        row_second,
                     )
-                    .map(|()| false),
-                    (IntegrationKind::Nsni, Some(row_second)) => nsni::node_gradients(
-                        x,
-                        volume,
-                        row,
-                        positions,
-                        kernel,
-                        unresolved,
-                        separations,
-                        scratch,
-                        row_gradients,
-                        row_second,
-                    ),
-                    (_, row_second) => snni::node_gradients(
-                        x,
-                        volume,
-                        row,
-                        positions,
-                        kernel,
-                        unresolved,
-                        separations,
-                        scratch,
-                        row_gradients,
-                        row_second,
-                    ),
                 };
                 result
                     .map(usize::from)
@@ -407,4 +504,93 @@ pub fn nodal_strain_energies(
             energy
         })
         .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::scenario::parse_str;
+    use crate::solver::Simulation;
+
+    /// The AVX2 build of [`node_operator`] gives bitwise the baseline build's gradients and
+    /// stabilisation operators, for every base scheme, at every node of a jittered block
+    /// (boundary nodes included). It fails if the wider build reorders or fuses arithmetic.
+    /// On a CPU without AVX2 and FMA there is nothing to compare.
+    #[cfg(target_arch = "x86_64")]
+    #[test]
+    fn avx2_build_matches_the_baseline_bitwise() {
+        if !(std::arch::is_x86_feature_detected!("avx2")
+            && std::arch::is_x86_feature_detected!("fma"))
+        {
+            println!("no AVX2 and FMA on this CPU: only the baseline build runs");
+            return;
+        }
+        let text = r#"Scenario(
+            name: "cloud", end_time: 1e-6, cfl: 0.5, output_interval: 1e-6,
+            discretisation: (kernel: QuarticBSpline, support: 2.8, basis: Linear, integration: Nsni),
+            bodies: [(name: "block", shape: Box(min: (0.0, 0.0, 0.0), max: (0.008, 0.007, 0.006)),
+                      spacing: 0.001,
+                      material: (density: 2700.0, youngs_modulus: 70e9, poisson_ratio: 0.3,
+                                 yield_stress: 3e8, hardening: Perfect))],
+        )"#;
+        let mut sim = Simulation::new(&parse_str(text, "cloud", &[]).expect("valid"));
+        let mut seed = 7u64;
+        let mut jitter = || {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            ((seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5) * 0.4e-3
+        };
+        for x in &mut sim.particles.position {
+            *x += DVec3::new(jitter(), jitter(), jitter());
+        }
+        sim.rebuild_neighbours();
+        let (p, list, kernel) = (&sim.particles, sim.neighbours(), &sim.bodies[0].kernel);
+        let bits = |g: &[DVec3], s: &[Hessian]| -> Vec<u64> {
+            g.iter()
+                .flat_map(|g| g.to_array())
+                .chain(s.iter().flatten().copied())
+                .map(f64::to_bits)
+                .collect()
+        };
+        for kind in [
+            IntegrationKind::Dni,
+            IntegrationKind::Snni,
+            IntegrationKind::Nsni,
+            IntegrationKind::Msnni,
+        ] {
+            for node in 0..p.len() {
+                let operands = NodeOperands {
+                    x: p.position[node],
+                    volume: p.volume[node],
+                    row: list.row(node),
+                    positions: &p.position,
+                    kernel,
+                };
+                let build = |operator: NodeOperator| {
+                    let n = operands.row.len();
+                    let (mut g, mut s) = (vec![DVec3::ZERO; n], vec![[0.0; 6]; n]);
+                    let second = kind.stabilised().then_some(&mut s[..]);
+                    // SAFETY: both builds run on this CPU (AVX2 and FMA checked above).
+                    let result = unsafe {
+                        operator(
+                            kind,
+                            UnresolvedBasis::Refuse,
+                            &operands,
+                            &mut Separations::default(),
+                            &mut Vec::new(),
+                            &mut g,
+                            second,
+                        )
+                    };
+                    (result.expect("the cloud resolves the basis"), bits(&g, &s))
+                };
+                assert_eq!(
+                    build(node_operator),
+                    build(node_operator_avx2),
+                    "{kind:?}, node {node}"
+                );
+            }
+        }
+    }
 }

@@ -40,6 +40,7 @@ use crate::shape::{self, Hessian, Separations, SingularMoment};
 /// `L` at `x_node`; `values` is scratch. Returns whether a point of the cell fell back to
 /// the constant basis (`unresolved`).
 #[allow(clippy::too_many_arguments)]
+#[inline(always)]
 pub fn node_gradients(
     x_node: DVec3,
     volume: f64,

@@ -32,6 +32,7 @@ pub fn search_radius(kernel_radius: f64, max_cell: f64) -> f64 {
 ///
 /// Returns whether any of the points fell back to the constant basis (`unresolved`).
 #[allow(clippy::too_many_arguments)]
+#[inline(always)]
 pub fn node_gradients(
     x_node: DVec3,
     volume: f64,
@@ -55,8 +56,19 @@ pub fn node_gradients(
         &separations.z[..n],
     );
     let mut constant_basis = false;
-    // The RK correction at `x_node + offset`, noting a fall-back to the constant basis.
-    let mut correction = |offset: DVec3, values: &mut [f64]| {
+    // The RK correction at `x_node + offset`, noting a fall-back to the constant basis (a
+    // function, not a closure, so that it is inlined into the AVX2 build of
+    // `super::node_operator`).
+    #[inline(always)]
+    fn correction_at(
+        x_node: DVec3,
+        offset: DVec3,
+        separations: &Separations,
+        kernel: &Kernel,
+        unresolved: UnresolvedBasis,
+        values: &mut [f64],
+        constant_basis: &mut bool,
+    ) -> Result<shape::Correction, SingularMoment> {
         let c = shape::correction_at_offset(
             x_node + offset,
             offset,
@@ -65,12 +77,20 @@ pub fn node_gradients(
             unresolved,
             values,
         )?;
-        constant_basis |= c.constant_basis;
+        *constant_basis |= c.constant_basis;
         Ok(c)
-    };
+    }
     if let Some(second) = second.as_deref_mut() {
         // The centre value enters each axis' second difference twice, with weight -1/s.
-        let c = correction(DVec3::ZERO, values)?;
+        let c = correction_at(
+            x_node,
+            DVec3::ZERO,
+            separations,
+            kernel,
+            unresolved,
+            values,
+            &mut constant_basis,
+        )?;
         for k in 0..n {
             let centre = -2.0 / s * values[k] * c.factor(sx[k], sy[k], sz[k]);
             second[k] = [centre, centre, centre, 0.0, 0.0, 0.0];
@@ -79,7 +99,15 @@ pub fn node_gradients(
     for (d, axis) in [DVec3::X, DVec3::Y, DVec3::Z].into_iter().enumerate() {
         for sign in [1.0, -1.0] {
             let offset = axis * (0.5 * s * sign);
-            let c = correction(offset, values)?;
+            let c = correction_at(
+                x_node,
+                offset,
+                separations,
+                kernel,
+                unresolved,
+                values,
+                &mut constant_basis,
+            )?;
             // n_f A_f / V_L = ±e_axis / s; Psi_I(x_f) = phi_I c(r_I).
             let weight = axis * (sign / s);
             match second.as_deref_mut() {
