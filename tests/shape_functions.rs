@@ -5,7 +5,7 @@
 //! 1996, seed eqs. 111–114).
 
 use glam::{DMat3, DVec3};
-use slrkpm::integration::snni;
+use slrkpm::integration::{snni, NodeOperands};
 use slrkpm::kernel::Kernel;
 use slrkpm::scenario::{KernelKind, UnresolvedBasis};
 use slrkpm::shape::{self, Separations};
@@ -216,12 +216,15 @@ fn constant_basis_fallback_is_shepard_where_the_linear_basis_is_unresolved() {
     let kernel = Kernel::new(KernelKind::CubicBSpline, 2.5);
     let mut scratch = Vec::new();
     let mut gradients = vec![DVec3::ZERO; 3];
+    let node = NodeOperands {
+        x: DVec3::X,
+        volume: 1.0,
+        row: &row,
+        positions: &line,
+        kernel: &kernel,
+    };
     let fell_back = snni::node_gradients(
-        DVec3::X,
-        1.0,
-        &row,
-        &line,
-        &kernel,
+        &node,
         fallback,
         &mut separations,
         &mut scratch,

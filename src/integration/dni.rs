@@ -5,22 +5,19 @@
 
 use glam::DVec3;
 
-use crate::kernel::Kernel;
+use super::NodeOperands;
 use crate::shape::{self, Separations, SingularMoment};
 
-/// `grad Psi_I(x_L)` for the nodes `row` of node `L` at `x_node`, written to `gradients`;
+/// `grad Psi_I(x_L)` for the nodes of the row of node `L` (`node`), written to `gradients`;
 /// `separations` and `values` are scratch.
 #[inline(always)]
 pub fn node_gradients(
-    x_node: DVec3,
-    row: &[u32],
-    positions: &[DVec3],
-    kernel: &Kernel,
+    node: &NodeOperands,
     separations: &mut Separations,
     values: &mut Vec<f64>,
     gradients: &mut [DVec3],
 ) -> Result<(), SingularMoment> {
-    separations.fill(x_node, row, positions);
+    separations.fill(node.x, node.row, node.positions);
     values.resize(separations.padded_len(), 0.0);
-    shape::values_and_gradients_at(x_node, separations, kernel, values, gradients)
+    shape::values_and_gradients_at(node.x, separations, node.kernel, values, gradients)
 }

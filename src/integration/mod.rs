@@ -281,12 +281,18 @@ impl GradientOperator {
 
 /// What one node's operator is built from: the node's position and current volume, its row
 /// of neighbours, all positions, and its body's kernel.
-struct NodeOperands<'a> {
-    x: DVec3,
-    volume: f64,
-    row: &'a [u32],
-    positions: &'a [DVec3],
-    kernel: &'a Kernel,
+#[derive(Clone, Copy, Debug)]
+pub struct NodeOperands<'a> {
+    /// Position of the integration node `x_L` (m).
+    pub x: DVec3,
+    /// Its current volume `V_L` (m³).
+    pub volume: f64,
+    /// Its row of neighbours (global indices into `positions`).
+    pub row: &'a [u32],
+    /// All node positions (m).
+    pub positions: &'a [DVec3],
+    /// Its body's kernel.
+    pub kernel: &'a Kernel,
 }
 
 /// The signature of [`node_operator`] and of its builds for wider vectors.
@@ -313,42 +319,16 @@ fn node_operator(
     gradients: &mut [DVec3],
     second: Option<&mut [Hessian]>,
 ) -> Result<bool, SingularMoment> {
-    let NodeOperands {
-        x,
-        volume,
-        row,
-        positions,
-        kernel,
-    } = *node;
     match (kind.base(), second) {
         (IntegrationKind::Dni, _) => {
-            dni::node_gradients(x, row, positions, kernel, separations, scratch, gradients)
-                .map(|()| false)
+            dni::node_gradients(node, separations, scratch, gradients).map(|()| false)
         }
-        (IntegrationKind::Nsni, Some(second)) => nsni::node_gradients(
-            x,
-            volume,
-            row,
-            positions,
-            kernel,
-            unresolved,
-            separations,
-            scratch,
-            gradients,
-            second,
-        ),
-        (_, second) => snni::node_gradients(
-            x,
-            volume,
-            row,
-            positions,
-            kernel,
-            unresolved,
-            separations,
-            scratch,
-            gradients,
-            second,
-        ),
+        (IntegrationKind::Nsni, Some(second)) => {
+            nsni::node_gradients(node, unresolved, separations, scratch, gradients, second)
+        }
+        (_, second) => {
+            snni::node_gradients(node, unresolved, separations, scratch, gradients, second)
+        }
     }
 }
 

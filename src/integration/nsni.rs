@@ -31,43 +31,28 @@
 
 use glam::DVec3;
 
-use crate::kernel::Kernel;
+use super::NodeOperands;
 use crate::scenario::UnresolvedBasis;
 use crate::shape::{self, Hessian, Separations, SingularMoment};
 
-/// Smoothed gradients `grad~Psi_I(x_L)` of the cell of volume `volume` (to `gradients`) and
-/// implicit second derivatives `Psi_I^{∇∇}(x_L)` (to `second`) for the nodes `row` of node
-/// `L` at `x_node`; `values` is scratch. Returns whether a point of the cell fell back to
-/// the constant basis (`unresolved`).
-#[allow(clippy::too_many_arguments)]
+/// Smoothed gradients `grad~Psi_I(x_L)` of the cell of node `L` (`node`; to `gradients`) and
+/// implicit second derivatives `Psi_I^{∇∇}(x_L)` (to `second`) for the nodes of its row;
+/// `values` is scratch. Returns whether a point of the cell fell back to the constant basis
+/// (`unresolved`).
 #[inline(always)]
 pub fn node_gradients(
-    x_node: DVec3,
-    volume: f64,
-    row: &[u32],
-    positions: &[DVec3],
-    kernel: &Kernel,
+    node: &NodeOperands,
     unresolved: UnresolvedBasis,
     separations: &mut Separations,
     values: &mut Vec<f64>,
     gradients: &mut [DVec3],
     second: &mut [Hessian],
 ) -> Result<bool, SingularMoment> {
-    let constant_basis = super::snni::node_gradients(
-        x_node,
-        volume,
-        row,
-        positions,
-        kernel,
-        unresolved,
-        separations,
-        values,
-        gradients,
-        None,
-    )?;
+    let constant_basis =
+        super::snni::node_gradients(node, unresolved, separations, values, gradients, None)?;
     // Where the neighbours do not resolve a quadratic basis (a sparse rim node at the foot),
     // the node gets no stabilisation and is integrated by SNNI alone.
-    if shape::implicit_gradients_at(x_node, separations, kernel, values, second).is_err() {
+    if shape::implicit_gradients_at(node.x, separations, node.kernel, values, second).is_err() {
         second.fill([0.0; 6]);
     }
     Ok(constant_basis)

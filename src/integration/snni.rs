@@ -14,7 +14,7 @@
 
 use glam::DVec3;
 
-use crate::kernel::Kernel;
+use super::NodeOperands;
 use crate::scenario::UnresolvedBasis;
 use crate::shape::{self, Hessian, Separations, SingularMoment};
 
@@ -23,74 +23,42 @@ pub fn search_radius(kernel_radius: f64, max_cell: f64) -> f64 {
     kernel_radius + 0.5 * max_cell
 }
 
-/// Smoothed gradients `grad~Psi_I(x_L)` for the nodes `row` of node `L` at `x_node` with
-/// current volume `volume`, written to `gradients`; `separations` and `values` are scratch.
+/// Smoothed gradients `grad~Psi_I(x_L)` for the nodes of the row of node `L` (`node`, with
+/// its current volume), written to `gradients`; `separations` and `values` are scratch.
 ///
 /// With `second` given, also the second differences across the cell,
 /// `c_Ik = [Psi_I(x_L + s/2 e_k) + Psi_I(x_L - s/2 e_k) - 2 Psi_I(x_L)] / s`, as the diagonal
 /// of `second` (the MSNNI sub-cell operator, see [`super::msnni`]).
 ///
 /// Returns whether any of the points fell back to the constant basis (`unresolved`).
-#[allow(clippy::too_many_arguments)]
 #[inline(always)]
 pub fn node_gradients(
-    x_node: DVec3,
-    volume: f64,
-    row: &[u32],
-    positions: &[DVec3],
-    kernel: &Kernel,
+    node: &NodeOperands,
     unresolved: UnresolvedBasis,
     separations: &mut Separations,
     values: &mut Vec<f64>,
     gradients: &mut [DVec3],
     mut second: Option<&mut [Hessian]>,
 ) -> Result<bool, SingularMoment> {
-    let s = volume.cbrt();
-    separations.fill(x_node, row, positions);
+    let s = node.volume.cbrt();
+    separations.fill(node.x, node.row, node.positions);
     gradients.fill(DVec3::ZERO);
     values.resize(separations.padded_len(), 0.0);
-    let n = row.len();
+    let n = node.row.len();
     let (sx, sy, sz) = (
         &separations.x[..n],
         &separations.y[..n],
         &separations.z[..n],
     );
-    let mut constant_basis = false;
-    // The RK correction at `x_node + offset`, noting a fall-back to the constant basis (a
-    // function, not a closure, so that it is inlined into the AVX2 build of
-    // `super::node_operator`).
-    #[inline(always)]
-    fn correction_at(
-        x_node: DVec3,
-        offset: DVec3,
-        separations: &Separations,
-        kernel: &Kernel,
-        unresolved: UnresolvedBasis,
-        values: &mut [f64],
-        constant_basis: &mut bool,
-    ) -> Result<shape::Correction, SingularMoment> {
-        let c = shape::correction_at_offset(
-            x_node + offset,
-            offset,
-            separations,
-            kernel,
-            unresolved,
-            values,
-        )?;
-        *constant_basis |= c.constant_basis;
-        Ok(c)
-    }
+    let mut cell = CellPoints {
+        node,
+        separations,
+        unresolved,
+        constant_basis: false,
+    };
     if let Some(second) = second.as_deref_mut() {
         // The centre value enters each axis' second difference twice, with weight -1/s.
-        let c = correction_at(
-            x_node,
-            DVec3::ZERO,
-            separations,
-            kernel,
-            unresolved,
-            values,
-            &mut constant_basis,
-        )?;
+        let c = cell.correction(DVec3::ZERO, values)?;
         for k in 0..n {
             let centre = -2.0 / s * values[k] * c.factor(sx[k], sy[k], sz[k]);
             second[k] = [centre, centre, centre, 0.0, 0.0, 0.0];
@@ -99,15 +67,7 @@ pub fn node_gradients(
     for (d, axis) in [DVec3::X, DVec3::Y, DVec3::Z].into_iter().enumerate() {
         for sign in [1.0, -1.0] {
             let offset = axis * (0.5 * s * sign);
-            let c = correction_at(
-                x_node,
-                offset,
-                separations,
-                kernel,
-                unresolved,
-                values,
-                &mut constant_basis,
-            )?;
+            let c = cell.correction(offset, values)?;
             // n_f A_f / V_L = ±e_axis / s; Psi_I(x_f) = phi_I c(r_I).
             let weight = axis * (sign / s);
             match second.as_deref_mut() {
@@ -126,5 +86,35 @@ pub fn node_gradients(
             }
         }
     }
-    Ok(constant_basis)
+    Ok(cell.constant_basis)
+}
+
+/// The points of node `L`'s cell: the RK correction at `x_L + offset`, noting any fall-back
+/// to the constant basis. (A method, not a closure, so that it is inlined into the AVX2
+/// build of [`super::node_operator`]; a closure is compiled on its own, without it.)
+struct CellPoints<'a> {
+    node: &'a NodeOperands<'a>,
+    separations: &'a Separations,
+    unresolved: UnresolvedBasis,
+    constant_basis: bool,
+}
+
+impl CellPoints<'_> {
+    #[inline(always)]
+    fn correction(
+        &mut self,
+        offset: DVec3,
+        values: &mut [f64],
+    ) -> Result<shape::Correction, SingularMoment> {
+        let c = shape::correction_at_offset(
+            self.node.x + offset,
+            offset,
+            self.separations,
+            self.node.kernel,
+            self.unresolved,
+            values,
+        )?;
+        self.constant_basis |= c.constant_basis;
+        Ok(c)
+    }
 }
