@@ -10,6 +10,7 @@
 use std::path::Path;
 
 use criterion::{criterion_group, criterion_main, BatchSize, BenchmarkId, Criterion, Throughput};
+use slrkpm::contact::KernelContact;
 use slrkpm::neighbours::NeighbourList;
 use slrkpm::scenario::{load, UnresolvedBasis};
 use slrkpm::solver::Simulation;
@@ -75,7 +76,8 @@ fn stages(c: &mut Criterion) {
     group.finish();
 }
 
-/// The contact stage and a whole step of the scenarios with contact, after a few steps.
+/// The contact stage (with and without a new candidate search) and a whole step of the
+/// scenarios with contact, after a few steps.
 fn contact(c: &mut Criterion) {
     let mut group = c.benchmark_group("contact");
     group.sample_size(10);
@@ -90,6 +92,19 @@ fn contact(c: &mut Criterion) {
         }
         group.throughput(Throughput::Elements(sim.nodes() as u64));
         let prepared = sim.clone();
+        // The contact stage with a fresh candidate search (k-d tree), as at a step whose
+        // nodes have used up the skin, and with the candidates of the last step reused, as
+        // at the other steps (here they stay valid, so no new search).
+        let fresh = KernelContact::new(&sim.bodies, |a, b| scenario.friction_coefficient(a, b));
+        group.bench_function(BenchmarkId::new("contact_search", label), |b| {
+            b.iter_batched(
+                || fresh.clone(),
+                |mut contact| {
+                    contact.update(&sim.particles, &sim.bodies, &sim.rigid_rotation, sim.dt)
+                },
+                BatchSize::LargeInput,
+            )
+        });
         group.bench_function(BenchmarkId::new("contact", label), |b| {
             b.iter(|| {
                 sim.contact

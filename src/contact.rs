@@ -12,6 +12,11 @@
 //!    than the pair's kernel radius `a_IJ = (a_A + a_B) / 2`, so that the pair kernel
 //!    `W_IJ = phi_{a_IJ}(x_I - x_J) / int phi_{a_IJ} dV` (normalised to unit integral, as an
 //!    interpolation across the interface needs) is symmetric.
+//!    The pairs are filtered by distance, each step, from candidate rows that a k-d tree
+//!    search (kiddo) gives with a radius enlarged by a skin, and that are kept until some
+//!    node has moved far enough for a pair to cross it (a Verlet list, as for the
+//!    neighbour lists, [`crate::neighbours::VerletSearch`]); the rows are those of a fresh
+//!    search, in the same order.
 //! 2. **Contact normal.** Between deformable bodies, from a level set (Chi et al. 2015): the
 //!    RK interpolant of body id, with the constant basis (the Shepard interpolant, whose
 //!    values stay in [0, 1]), `phi_A(x) = sum_K W_A(x - x_K) c_K / sum_K W_A(x - x_K)`,
@@ -76,7 +81,7 @@ use rayon::prelude::*;
 
 use crate::geometry;
 use crate::kernel::Kernel;
-use crate::neighbours::NeighbourList;
+use crate::neighbours::{largest_move, NeighbourList, SKIN_FRACTION};
 use crate::particles::{Body, Particles};
 use crate::scenario::Shape;
 
@@ -110,6 +115,8 @@ pub struct KernelContact {
     pub partner: Vec<u32>,
     /// `psi*` of each pair of bodies, [`touching_overlap`], `touching[a * bodies + b]`.
     touching: Vec<f64>,
+    /// Candidate nodes and rows of the search, kept with a skin.
+    candidates: ContactCandidates,
 }
 
 /// The kernel overlap `psi*` at a node of body `A` (kernel `kernel`, whose integral is
@@ -176,7 +183,117 @@ fn bounding_box(points: &[DVec3]) -> (DVec3, DVec3) {
     )
 }
 
+/// The contact candidates and their candidate rows, kept from step to step with a Verlet
+/// skin like the neighbour lists' ([`crate::neighbours::VerletSearch`]).
+///
+/// At a search the candidates are the nodes within `2 r_max + skin` of the bounding box of
+/// another body they interact with (`r_max` the largest kernel radius, the skin
+/// [`SKIN_FRACTION`]` r_max`). The row of each holds the candidates closer than
+/// `r_max + skin`, by node index. A rigid body's node keeps only those it interacts with:
+/// its contact normal is its shape's, so it needs no level-set sums.
+///
+/// Since the search no pair distance, and no node's offset from a bounding box, has changed
+/// by more than twice [`largest_move`] of all nodes. While that is below the skin, every
+/// node within `2 r_max` of another body's box is a candidate and every pair closer than
+/// `r_max` is in the candidate rows. So the contact rows, the overlaps and the level-set
+/// sums filtered from them by distance are those of a search in the present configuration,
+/// term by term in the same order, and the results are bitwise the same.
+#[derive(Clone, Debug, Default)]
+struct ContactCandidates {
+    /// Candidate nodes, ascending.
+    nodes: Vec<u32>,
+    /// Candidate rows (empty for the other nodes).
+    rows: NeighbourList,
+    /// Positions at the last search.
+    reference: Vec<DVec3>,
+    /// Largest kernel radius at the last search (m).
+    r_max: f64,
+    /// Searches done so far.
+    searches: u64,
+}
+
+impl ContactCandidates {
+    /// Search again (k-d tree) unless the candidates of the last search still cover the
+    /// present configuration.
+    fn update(
+        &mut self,
+        particles: &Particles,
+        bodies: &[Body],
+        r_max: f64,
+        interacts: &(dyn Fn(usize, usize) -> bool + Sync),
+    ) {
+        let x = &particles.position;
+        let covered = self.reference.len() == x.len()
+            && self.r_max == r_max
+            && 2.0 * largest_move(x, &self.reference) < SKIN_FRACTION * r_max;
+        if covered {
+            return;
+        }
+        // A k-d tree search over the candidates (kiddo).
+        let n = x.len();
+        let skin = SKIN_FRACTION * r_max;
+        let margin = 2.0 * r_max + skin;
+        let boxes: Vec<(DVec3, DVec3)> = bodies
+            .iter()
+            .map(|b| {
+                let (lo, hi) = bounding_box(&x[b.nodes.clone()]);
+                (lo - DVec3::splat(margin), hi + DVec3::splat(margin))
+            })
+            .collect();
+        self.nodes = (0..n)
+            .into_par_iter()
+            .filter(|&i| {
+                let a = particles.body[i] as usize;
+                boxes.iter().enumerate().any(|(b, (lo, hi))| {
+                    interacts(a, b) && x[i].cmpge(*lo).all() && x[i].cmple(*hi).all()
+                })
+            })
+            .map(|i| i as u32)
+            .collect();
+        self.reference.clear();
+        self.reference.extend_from_slice(x);
+        self.r_max = r_max;
+        self.searches += 1;
+        if self.nodes.is_empty() {
+            self.rows.assemble(n, Vec::new());
+            return;
+        }
+        let candidates = &self.nodes;
+        let points: Vec<[f64; 3]> = candidates
+            .iter()
+            .map(|&i| x[i as usize].to_array())
+            .collect();
+        let tree: ImmutableKdTree<f64, 3> = ImmutableKdTree::new_from_slice(&points)
+            .expect("a non-empty slice of finite points builds a tree");
+        let r2 = (r_max + skin).powi(2);
+        let rows: Vec<(usize, Vec<u32>, Vec<u32>)> = candidates
+            .par_iter()
+            .map(|&i| {
+                let mut hits = Vec::new();
+                tree.query(&x[i as usize].to_array())
+                    .within::<SquaredEuclidean<f64>>(r2)
+                    .exclusive_boundaries()
+                    .unsorted()
+                    .visit(|hit| hits.push(candidates[hit.item as usize]));
+                let a = particles.body[i as usize] as usize;
+                if bodies[a].rigid() {
+                    hits.retain(|&j| interacts(a, particles.body[j as usize] as usize));
+                }
+                hits.sort_unstable();
+                (i as usize, vec![hits.len() as u32], hits)
+            })
+            .collect();
+        self.rows.assemble(n, rows);
+    }
+}
+
 impl KernelContact {
+    /// Contact candidate searches done so far (k-d tree searches; in the other steps the
+    /// candidates of the last one are reused, see the module docs).
+    pub fn searches(&self) -> u64 {
+        self.candidates.searches
+    }
+
     /// Contact between `bodies` with the Coulomb coefficient `friction(a, b)` of each pair.
     pub fn new(bodies: &[Body], friction: impl Fn(usize, usize) -> f64) -> Self {
         let n = bodies.len();
@@ -227,8 +344,9 @@ impl KernelContact {
 
     /// Contact rows and level-set normals. Candidates are the nodes within twice the
     /// largest kernel radius of another body's bounding box (so that every node within a
-    /// kernel radius of a contact node is a candidate too); one k-d tree over them gives,
-    /// for each, its contact neighbours and the nodes of the level-set sums.
+    /// kernel radius of a contact node is a candidate too); their candidate rows
+    /// ([`ContactCandidates`]) give, for each, its contact neighbours and the nodes of the
+    /// level-set sums.
     fn search(&mut self, particles: &Particles, bodies: &[Body], rotation: &[DQuat]) {
         let n = particles.len();
         let poses: Vec<Option<RigidPose>> = bodies
@@ -237,68 +355,33 @@ impl KernelContact {
             .map(|(body, &r)| RigidPose::of(body, particles, r))
             .collect();
         let x = &particles.position;
-        let reach = 2.0
-            * bodies
-                .iter()
-                .map(|b| b.kernel.radius)
-                .fold(0.0f64, f64::max);
-        let boxes: Vec<(DVec3, DVec3)> = bodies
+        let r_max = bodies
             .iter()
-            .map(|b| {
-                let (lo, hi) = bounding_box(&x[b.nodes.clone()]);
-                (lo - DVec3::splat(reach), hi + DVec3::splat(reach))
-            })
-            .collect();
+            .map(|b| b.kernel.radius)
+            .fold(0.0f64, f64::max);
         let interacts = |a: usize, b: usize| a != b && !(bodies[a].rigid() && bodies[b].rigid());
-        let candidates: Vec<u32> = (0..n)
-            .into_par_iter()
-            .filter(|&i| {
-                let a = particles.body[i] as usize;
-                boxes.iter().enumerate().any(|(b, (lo, hi))| {
-                    interacts(a, b) && x[i].cmpge(*lo).all() && x[i].cmple(*hi).all()
-                })
-            })
-            .map(|i| i as u32)
-            .collect();
+        self.candidates.update(particles, bodies, r_max, &interacts);
         self.normal.clear();
         self.normal.resize(n, DVec3::ZERO);
         self.overlap.clear();
         self.overlap.resize(n, 0.0);
         self.partner.clear();
         self.partner.extend_from_slice(&particles.body);
-        if candidates.is_empty() {
-            self.rows.assemble(n, Vec::new());
-            return;
-        }
-        let points: Vec<[f64; 3]> = candidates
-            .iter()
-            .map(|&i| x[i as usize].to_array())
-            .collect();
-        let tree: ImmutableKdTree<f64, 3> = ImmutableKdTree::new_from_slice(&points)
-            .expect("a non-empty slice of finite points builds a tree");
-        let r_max = 0.5 * reach;
-        let r2 = r_max * r_max;
         let this = &*self;
+        let candidates = &this.candidates;
         type Chunk = (
             Vec<(usize, Vec<u32>, Vec<u32>)>,
             Vec<(usize, DVec3, f64, u32)>,
         );
         let chunks: Vec<Chunk> = candidates
+            .nodes
             .par_chunks(ROWS_PER_TASK)
             .map(|rows| {
                 let mut out = Vec::new();
                 let mut normals = Vec::new();
-                let mut hits = Vec::new();
                 for &i in rows {
                     let i = i as usize;
                     let a = particles.body[i] as usize;
-                    hits.clear();
-                    tree.query(&x[i].to_array())
-                        .within::<SquaredEuclidean<f64>>(r2)
-                        .exclusive_boundaries()
-                        .unsorted()
-                        .visit(|hit| hits.push(candidates[hit.item as usize]));
-                    hits.sort_unstable();
                     let own = &bodies[a].kernel;
                     let own_norm = this.pair(a, a).1;
                     let mut overlap = 0.0;
@@ -307,7 +390,7 @@ impl KernelContact {
                     let mut row = Vec::new();
                     let mut nearest = (f64::INFINITY, DVec3::ZERO, a);
                     let mut partners = DVec3::ZERO;
-                    for &j in &hits {
+                    for &j in candidates.rows.row(i) {
                         let j = j as usize;
                         let b = particles.body[j] as usize;
                         let r = x[i] - x[j];
@@ -485,6 +568,81 @@ mod tests {
         assert!(n.abs_diff_eq(DVec3::NEG_Y, 1e-15), "{n}");
         let n = pose.normal(&shape, DVec3::new(5.3, 4.95, 6.5));
         assert!(n.abs_diff_eq(DVec3::Z, 1e-15), "{n}");
+    }
+
+    /// The candidates kept with a skin give, step after step, the contact rows, normals,
+    /// overlaps and partners of a fresh search, bitwise: a deformable block slides at
+    /// 40 m/s across a rigid plate and a deformable sphere falls onto it, so that the
+    /// rigid normal, the level set between deformable bodies and nodes entering and leaving
+    /// contact all take part. The skin is both used (fewer searches than steps) and used up
+    /// (more than one search).
+    #[test]
+    fn skin_keeps_the_rows_of_a_fresh_search() {
+        let text = r#"Scenario(
+    name: "skin",
+    end_time: 1.0,
+    cfl: 0.5,
+    output_interval: 1.0,
+    discretisation: (kernel: QuarticBSpline, support: 2.8, basis: Linear, integration: Snni),
+    friction: [(bodies: ("block", "plate"), mu: 0.3)],
+    bodies: [
+        (
+            name: "block",
+            shape: Box(min: (0.0, 0.0, 0.0), max: (0.02, 0.02, 0.01)),
+            spacing: 0.005,
+            material: (density: 1000.0, youngs_modulus: 1e7, poisson_ratio: 0.3,
+                       yield_stress: 1e9, hardening: Perfect),
+            velocity: (40.0, 0.0, -1.0),
+        ),
+        (
+            name: "ball",
+            shape: Sphere(centre: (0.03, 0.01, 0.012), radius: 0.008),
+            spacing: 0.004,
+            material: (density: 1000.0, youngs_modulus: 1e7, poisson_ratio: 0.3,
+                       yield_stress: 1e9, hardening: Perfect),
+            velocity: (0.0, 0.0, -10.0),
+        ),
+        (
+            name: "plate",
+            shape: Box(min: (-0.02, -0.02, -0.015), max: (0.1, 0.04, 0.0)),
+            spacing: 0.005,
+            material: (density: 1000.0, youngs_modulus: 1e7, poisson_ratio: 0.3,
+                       yield_stress: 1e9, hardening: Perfect),
+            motion: Prescribed,
+        ),
+    ],
+)"#;
+        let scenario = crate::scenario::parse_str(text, "skin", &[]).unwrap();
+        let mut sim = crate::solver::Simulation::new(&scenario);
+        let friction = |a, b| scenario.friction_coefficient(a, b);
+        let mut kept = KernelContact::new(&sim.bodies, friction);
+        let steps = 200;
+        let mut pairs = 0;
+        for _ in 0..steps {
+            sim.step().unwrap();
+            kept.search(&sim.particles, &sim.bodies, &sim.rigid_rotation);
+            let mut fresh = KernelContact::new(&sim.bodies, friction);
+            fresh.search(&sim.particles, &sim.bodies, &sim.rigid_rotation);
+            let step = sim.step;
+            assert!(kept.rows == fresh.rows, "step {step}: contact rows differ");
+            assert!(kept.normal == fresh.normal, "step {step}: normals differ");
+            assert!(
+                kept.overlap == fresh.overlap,
+                "step {step}: overlaps differ"
+            );
+            assert!(
+                kept.partner == fresh.partner,
+                "step {step}: partners differ"
+            );
+            pairs += kept.pairs();
+        }
+        let partners: std::collections::BTreeSet<u32> = kept.partner.iter().copied().collect();
+        println!(
+            "{} searches in {steps} steps, {pairs} contact pairs in all, partners {partners:?}",
+            kept.searches()
+        );
+        assert!(pairs > 0);
+        assert!(1 < kept.searches() && kept.searches() < steps / 2);
     }
 
     /// The return map keeps a state inside the cone, releases tension, and puts a trial

@@ -176,6 +176,28 @@ pub fn split_rows_mut<'a, T>(data: &'a mut [T], offsets: &[usize]) -> Vec<&'a mu
     rows
 }
 
+/// The largest displacement from `then` to `now` about a common translation `T`,
+/// `max_k |u_k - T|` with `u_k = now_k - then_k` and `T` the midpoint of the displacements'
+/// bounding box (so that points in free flight together do not count as moving). The
+/// distance between any two of the points has changed by at most twice this,
+/// `|u_i - u_j| <= |u_i - T| + |u_j - T|`: the test of a Verlet skin.
+pub fn largest_move(now: &[DVec3], then: &[DVec3]) -> f64 {
+    let (lo, hi) = now
+        .par_iter()
+        .zip(then)
+        .map(|(x, x0)| (*x - *x0, *x - *x0))
+        .reduce(
+            || (DVec3::INFINITY, DVec3::NEG_INFINITY),
+            |a, b| (a.0.min(b.0), a.1.max(b.1)),
+        );
+    let translation = 0.5 * (lo + hi);
+    now.par_iter()
+        .zip(then)
+        .map(|(x, x0)| (*x - *x0 - translation).length_squared())
+        .reduce(|| 0.0, f64::max)
+        .sqrt()
+}
+
 /// Exact fixed-radius lists each step, filtered from k-d tree candidate lists with a skin.
 #[derive(Clone, Debug, Default)]
 pub struct VerletSearch {
@@ -222,33 +244,17 @@ impl VerletSearch {
         self.filter(points, groups, row_radius, out);
     }
 
-    /// Whether every pair closer than a group's radius now is among the candidates. With `u`
-    /// the displacements since the last search and any common translation `T`, a pair's
-    /// distance changed by at most `|u_i - u_j| <= 2 max_k |u_k - T|`; `T` is the midpoint of
-    /// the displacements' bounding box, so that a body in free flight does not use up the
-    /// skin.
+    /// Whether every pair closer than a group's radius now is among the candidates: no pair
+    /// of the group can have closed by more than the skin since the last search
+    /// ([`largest_move`], about the group's common translation, so that a body in free
+    /// flight does not use up the skin).
     fn candidates_cover(&self, points: &[DVec3], groups: &[SearchGroup]) -> bool {
         if self.reference.len() != points.len() || self.candidate_radii.len() != groups.len() {
             return false;
         }
         groups.iter().zip(&self.candidate_radii).all(|(g, &rc)| {
-            let now = &points[g.nodes.clone()];
-            let then = &self.reference[g.nodes.clone()];
-            let (lo, hi) = now
-                .par_iter()
-                .zip(then)
-                .map(|(x, x0)| (*x - *x0, *x - *x0))
-                .reduce(
-                    || (DVec3::INFINITY, DVec3::NEG_INFINITY),
-                    |a, b| (a.0.min(b.0), a.1.max(b.1)),
-                );
-            let translation = 0.5 * (lo + hi);
-            let max_move2 = now
-                .par_iter()
-                .zip(then)
-                .map(|(x, x0)| (*x - *x0 - translation).length_squared())
-                .reduce(|| 0.0, f64::max);
-            g.radius + 2.0 * max_move2.sqrt() < rc
+            let moved = largest_move(&points[g.nodes.clone()], &self.reference[g.nodes.clone()]);
+            g.radius + 2.0 * moved < rc
         })
     }
 

@@ -129,6 +129,9 @@ pub struct Summary {
     /// Steps whose neighbour stage ran a k-d tree search (the others filtered the Verlet
     /// candidates).
     pub neighbour_searches: u64,
+    /// Steps whose contact stage ran a k-d tree search for its candidates (the others
+    /// reused them, [`crate::contact`]).
+    pub contact_searches: u64,
     /// Cylinder (Taylor-bar) metrics per body.
     pub metrics: BTreeMap<String, BodyMetricsCm>,
     /// Energy balance.
@@ -396,6 +399,7 @@ fn summarise(
             .collect(),
         mean_neighbours: sim.neighbour_pairs() as f64 / sim.nodes().max(1) as f64,
         neighbour_searches: sim.neighbour_searches(),
+        contact_searches: sim.contact.searches(),
         metrics: sim
             .bodies
             .iter()

@@ -25,8 +25,9 @@
 //!   and bound (README, Method notes); VC-MSNNI and VC-NSNI are their full runs at the
 //!   scenario's CFL 0.5 with the same code.
 //! - **face roughness**: the stabilised schemes' impact face is smooth (below 0.35 lattice
-//!   steps); DNI's and SNNI's is not (above 0.5), as the seed reports (full resolution:
-//!   DNI 0.96, SNNI 0.89, VC-MSNNI 0.23, VC-NSNI 0.12).
+//!   steps, [`SMOOTH`]); DNI's and SNNI's is rough (above 0.5, [`ROUGH`]), as the seed
+//!   reports (full resolution: DNI 0.96, SNNI 0.89, VC-MSNNI 0.23, VC-NSNI 0.12). VC-SNNI,
+//!   unstabilised too, is held out of the smooth band ([`NOT_SMOOTH`], see its test).
 //! - **energy**: `initial kinetic = kinetic + elastic + plastic + stabilisation + wall
 //!   (+ viscous)`, each computed on its own, within 2 %. For the VC schemes, whose corrected test gradients
 //!   make the force non-conservative, the work of the correction (`vc_correction`) is
@@ -34,21 +35,22 @@
 //!
 //! **End time.** The coarse runs stop at 40 µs ([`END_TIME`]), not the scenarios' 80 µs: the
 //! coarse bar has come to rest by about 30 µs (kinetic energy under 0.5 % of the initial),
-//! and from 40 to 80 µs its height and radius move by at most 0.1 % and 0.25 % (coarse SNNI:
-//! 1.6521 → 1.6527 cm, 0.7342 → 0.7325 cm; coarse VC-NSNI: 1.6642 → 1.6652 cm,
-//! 0.6991 → 0.6997 cm; `history.csv` of `slrkpm run scenarios/taylor_bar_coarse.ron`),
-//! well inside the bands above, so they are still held to the full-resolution values at
-//! 80 µs. This file is the longest part of CI: stopping at 40 µs took it from 2,152 s
-//! (the previous CI log, partly shared) to 1,653 s (warm and quiet), a quarter off rather
-//! than half, partly because VC-SNNI's 80 µs run, below, ended the file alone. The runs now
-//! go one at a time ([`one_bar_at_a_time`]), each with both cores. What the
-//! second half of the run used to catch, the slow energy pump of the stabilisation stresses
-//! at rest (the coarse VC-NSNI bar failed at 78.9 µs before the loading condition), is held
-//! at the material point by `stabilisation_stress_work_bounds_its_elastic_energy`
-//! (`tests/material_point.rs`), which fails with the old rule.
-//! One run keeps the 80 µs: VC-SNNI, whose unstabilised face is still roughening at 40 µs
-//! (see its test).
+//! and from 40 to 80 µs its height moves by at most 0.17 % and its radius by at most
+//! 0.23 % (DNI, SNNI, VC-SNNI, VC-NSNI; coarse SNNI: 1.6521 → 1.6527 cm,
+//! 0.7342 → 0.7325 cm; coarse VC-NSNI: 1.6642 → 1.6652 cm, 0.6991 → 0.6997 cm; `history.csv`
+//! of `slrkpm run scenarios/taylor_bar_coarse.ron`), well inside the bands above, so they
+//! are still held to the full-resolution values at 80 µs. Stopping at 30 µs, when the bar
+//! has just come to rest, would not do: the height is then 0.65–0.77 % below its final
+//! value (it springs back elastically), most of the 1 % band. This file is the longest part
+//! of CI: stopping at 40 µs took it from 2,152 s (the previous CI log, partly shared) to
+//! 1,653 s (warm and quiet). The runs go one at a time ([`one_bar_at_a_time`]), each with
+//! both cores. What the second half of the run used to catch, the slow energy pump of the
+//! stabilisation stresses at rest (the coarse VC-NSNI bar failed at 78.9 µs before the
+//! loading condition), is held at the material point by
+//! `stabilisation_stress_work_bounds_its_elastic_energy` (`tests/material_point.rs`), which
+//! fails with the old rule.
 
+use std::ops::Range;
 use std::path::Path;
 use std::sync::{Mutex, MutexGuard};
 
@@ -71,6 +73,14 @@ const SNNI_WALL: (f64, f64) = (0.7593, 1.6465);
 
 /// End time of the coarse runs (s); see the module docs for why it is half the scenarios'.
 const END_TIME: f64 = 40e-6;
+
+/// Face roughness (`face_roughness`, lattice steps) of a smooth impact face: the stabilised
+/// schemes'.
+const SMOOTH: Range<f64> = 0.0..0.35;
+/// Face roughness of a rough impact face, DNI's and SNNI's.
+const ROUGH: Range<f64> = 0.5..f64::INFINITY;
+/// Face roughness of a face that is not smooth.
+const NOT_SMOOTH: Range<f64> = 0.35..f64::INFINITY;
 
 /// Held by each coarse run for its whole length, so that the runs of this file go one at
 /// a time although the test harness starts two at once. Each run already keeps both cores
@@ -105,16 +115,10 @@ fn run_coarse(integration: &str, extra: &[&str]) -> RunResult {
 }
 
 /// Run `integration` on the coarse bar and hold it to the full-resolution `(radius, height)`
-/// in cm, a smooth or rough impact face, and an energy-balance tolerance (fraction of the
+/// in cm, a band of face roughness, and an energy-balance tolerance (fraction of the
 /// initial kinetic energy).
-fn check(integration: &str, (radius_cm, height_cm): (f64, f64), smooth_face: bool, energy: f64) {
-    check_with(
-        integration,
-        &[],
-        (radius_cm, height_cm),
-        smooth_face,
-        energy,
-    );
+fn check(integration: &str, (radius_cm, height_cm): (f64, f64), face: Range<f64>, energy: f64) {
+    check_with(integration, &[], (radius_cm, height_cm), face, energy);
 }
 
 /// [`check`] with further scenario overrides; returns the run.
@@ -122,7 +126,7 @@ fn check_with(
     integration: &str,
     extra: &[&str],
     (radius_cm, height_cm): (f64, f64),
-    smooth_face: bool,
+    face: Range<f64>,
     energy: f64,
 ) -> RunResult {
     let result = run_coarse(integration, extra);
@@ -164,19 +168,11 @@ fn check_with(
         bar.radius_cm,
         radius_cm
     );
-    if smooth_face {
-        assert!(
-            bar.face_roughness < 0.35,
-            "{integration}: {}",
-            bar.face_roughness
-        );
-    } else {
-        assert!(
-            bar.face_roughness > 0.5,
-            "{integration}: {}",
-            bar.face_roughness
-        );
-    }
+    assert!(
+        face.contains(&bar.face_roughness),
+        "{integration}: face roughness {} outside {face:?}",
+        bar.face_roughness
+    );
     // The bar has come to rest: almost all the kinetic energy went into plastic work.
     assert!(e.last.kinetic < 0.02 * e.initial_kinetic);
     result
@@ -184,40 +180,44 @@ fn check_with(
 
 #[test]
 fn coarse_taylor_bar_dni() {
-    check("Dni", DNI, false, 0.02);
+    check("Dni", DNI, ROUGH, 0.02);
 }
 
 #[test]
 fn coarse_taylor_bar_snni() {
-    check("Snni", SNNI, false, 0.02);
+    check("Snni", SNNI, ROUGH, 0.02);
 }
 
 #[test]
 fn coarse_taylor_bar_vc_msnni() {
-    check("VcMsnni", VC_MSNNI, true, 0.02);
+    check("VcMsnni", VC_MSNNI, SMOOTH, 0.02);
 }
 
 #[test]
 fn coarse_taylor_bar_msnni() {
-    check("Msnni", VC_MSNNI, true, 0.02);
+    check("Msnni", VC_MSNNI, SMOOTH, 0.02);
 }
 
 #[test]
 fn coarse_taylor_bar_nsni() {
-    check("Nsni", VC_NSNI, true, 0.02);
+    check("Nsni", VC_NSNI, SMOOTH, 0.02);
 }
 
-/// VC-SNNI runs to the scenario's 80 µs: its face, unstabilised, keeps roughening at rest
-/// (face roughness 0.479 at 40 µs, between the smooth and the rough bands; 0.531 at 80 µs,
-/// just inside the rough one). Height and radius at 80 µs: 1.6523 / 0.7113 cm.
+/// VC-SNNI: the VC correction does not stabilise SNNI, and its face, like SNNI's, is not
+/// smooth: 0.479 at 40 µs, out of the stabilised schemes' band. It keeps roughening at rest
+/// and enters SNNI's rough band only at about 80 µs (0.531;
+/// `slrkpm run scenarios/taylor_bar_coarse.ron --set discretisation.integration=VcSnni`),
+/// so it is held out of the smooth band, not in the rough one: running it to 80 µs made it
+/// the longest test of CI, a second bar's worth. Its height and radius move by +0.01 % and
+/// −0.02 % from 40 to 80 µs (1.6523 / 0.7113 cm at 80 µs).
 #[test]
 fn coarse_taylor_bar_vc_snni() {
-    check_with("VcSnni", &["end_time=80e-6"], SNNI, false, 0.02);
+    check("VcSnni", SNNI, NOT_SMOOTH, 0.02);
 }
 
 #[test]
 fn coarse_taylor_bar_vc_nsni() {
-    check("VcNsni", VC_NSNI, true, 0.02);
+    check("VcNsni", VC_NSNI, SMOOTH, 0.02);
 }
 
 /// SNNI with the bulk viscosity at LS-DYNA's defaults (`Q1 = 1.5`, `Q2 = 0.06`), at the
@@ -230,7 +230,7 @@ fn coarse_taylor_bar_snni_with_bulk_viscosity() {
         "Snni",
         &["bulk_viscosity.quadratic=1.5", "bulk_viscosity.linear=0.06"],
         SNNI_VISCOUS,
-        false,
+        ROUGH,
         0.02,
     );
     let e = &result.summary.energy;
