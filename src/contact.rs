@@ -189,15 +189,17 @@ fn bounding_box(points: &[DVec3]) -> (DVec3, DVec3) {
 /// At a search the candidates are the nodes within `2 r_max + skin` of the bounding box of
 /// another body they interact with (`r_max` the largest kernel radius, the skin
 /// [`SKIN_FRACTION`]` r_max`). The row of each holds the candidates closer than
-/// `r_max + skin`, by node index. A rigid body's node keeps only those it interacts with:
-/// its contact normal is its shape's, so it needs no level-set sums.
+/// `r_max + skin`, by node index. A rigid body's node keeps only the other bodies' nodes:
+/// its contact normal is its shape's, so it needs no level-set sums, only the overlap.
 ///
 /// Since the search no pair distance, and no node's offset from a bounding box, has changed
-/// by more than twice [`largest_move`] of all nodes. While that is below the skin, every
-/// node within `2 r_max` of another body's box is a candidate and every pair closer than
-/// `r_max` is in the candidate rows. So the contact rows, the overlaps and the level-set
-/// sums filtered from them by distance are those of a search in the present configuration,
-/// term by term in the same order, and the results are bitwise the same.
+/// by more than twice [`largest_move`] of all nodes (about their common translation: any
+/// common translation leaves both unchanged). While that is below the skin, every node
+/// within `2 r_max` of another interacting body's box is a candidate, and every pair closer
+/// than `r_max` is in the candidate rows (for a rigid node, every such pair with another
+/// body). So the contact rows, the overlaps and the level-set sums filtered from them by
+/// distance are those of a search in the present configuration, term by term in the same
+/// order, and the results are bitwise the same.
 #[derive(Clone, Debug, Default)]
 struct ContactCandidates {
     /// Candidate nodes, ascending.
@@ -253,11 +255,11 @@ impl ContactCandidates {
         self.reference.clear();
         self.reference.extend_from_slice(x);
         self.r_max = r_max;
-        self.searches += 1;
         if self.nodes.is_empty() {
             self.rows.assemble(n, Vec::new());
             return;
         }
+        self.searches += 1;
         let candidates = &self.nodes;
         let points: Vec<[f64; 3]> = candidates
             .iter()
@@ -277,7 +279,7 @@ impl ContactCandidates {
                     .visit(|hit| hits.push(candidates[hit.item as usize]));
                 let a = particles.body[i as usize] as usize;
                 if bodies[a].rigid() {
-                    hits.retain(|&j| interacts(a, particles.body[j as usize] as usize));
+                    hits.retain(|&j| particles.body[j as usize] as usize != a);
                 }
                 hits.sort_unstable();
                 (i as usize, vec![hits.len() as u32], hits)
@@ -342,11 +344,11 @@ impl KernelContact {
         self.forces(particles);
     }
 
-    /// Contact rows and level-set normals. Candidates are the nodes within twice the
-    /// largest kernel radius of another body's bounding box (so that every node within a
-    /// kernel radius of a contact node is a candidate too); their candidate rows
-    /// ([`ContactCandidates`]) give, for each, its contact neighbours and the nodes of the
-    /// level-set sums.
+    /// Contact rows and level-set normals. The candidates ([`ContactCandidates`]) include
+    /// every node within twice the largest kernel radius of another interacting body's
+    /// bounding box (so that every node within a kernel radius of a contact node is a
+    /// candidate too); their candidate rows give, for each, its contact neighbours and the
+    /// nodes of the level-set sums.
     fn search(&mut self, particles: &Particles, bodies: &[Body], rotation: &[DQuat]) {
         let n = particles.len();
         let poses: Vec<Option<RigidPose>> = bodies

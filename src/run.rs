@@ -130,7 +130,7 @@ pub struct Summary {
     /// candidates).
     pub neighbour_searches: u64,
     /// Steps whose contact stage ran a k-d tree search for its candidates (the others
-    /// reused them, [`crate::contact`]).
+    /// reused them, or had none, [`crate::contact`]).
     pub contact_searches: u64,
     /// Cylinder (Taylor-bar) metrics per body.
     pub metrics: BTreeMap<String, BodyMetricsCm>,
