@@ -449,20 +449,29 @@ fn gradients_with(
     let inv_a = 1.0 / radius;
     let n = separations.padded_len();
     let (sx, sy, sz) = (&separations.x, &separations.y, &separations.z);
-    // Kernel value and `g = w'(z) / (z a)`, so that `d_d phi = g u_d`.
-    let sample = |k: usize| {
-        let u = DVec3::new(sx[k], sy[k], sz[k]) * inv_a;
+    // Kernel value and `g = w'(z) / (z a)`, so that `d_d phi = g u_d`. (A function, not a
+    // closure, so that it is inlined into the wider builds of the node operator.)
+    #[inline(always)]
+    fn kernel_sample(
+        profile: &impl Fn(f64) -> (f64, f64),
+        r: DVec3,
+        radius: f64,
+        inv_a: f64,
+    ) -> (DVec3, f64, f64) {
+        let u = r * inv_a;
         let z = u.length();
         let (w, dw) = profile(z);
         let g = if z > 0.0 { dw / (z * radius) } else { 0.0 };
         (u, w, g)
-    };
+    }
     // sums[0]: M = sum H H^T phi; sums[1 + d]: sum H H^T d_d phi.
     let mut sums = [[[0.0f64; LANES]; 10]; 4];
     let mut covering = 0usize;
     for base in (0..n).step_by(LANES) {
         for l in 0..LANES {
-            let (u, phi, g) = sample(base + l);
+            let k = base + l;
+            let (u, phi, g) =
+                kernel_sample(&profile, DVec3::new(sx[k], sy[k], sz[k]), radius, inv_a);
             values[base + l] = phi;
             covering += (phi > 0.0) as usize;
             let mono = [
@@ -501,7 +510,7 @@ fn gradients_with(
     });
     let b_scaled = DVec3::new(b.y, b.z, b.w) * inv_a;
     for (k, gradient) in gradients.iter_mut().enumerate().take(separations.len) {
-        let (u, phi, g) = sample(k);
+        let (u, phi, g) = kernel_sample(&profile, DVec3::new(sx[k], sy[k], sz[k]), radius, inv_a);
         let h = DVec4::new(1.0, u.x, u.y, u.z);
         let bh = b.dot(h);
         *gradient = DVec3::new(db[0].dot(h), db[1].dot(h), db[2].dot(h)) * phi
@@ -635,13 +644,25 @@ fn implicit_gradients_with(
     let inv_a2 = inv_a * inv_a;
     let d2: [[f64; T]; 6] =
         std::array::from_fn(|m| std::array::from_fn(|j| inv[4 + m][j] * inv_a2));
-    let dot = |b: &[f64; T], q: &[f64; T]| -> f64 { b.iter().zip(q).map(|(b, q)| b * q).sum() };
+    // Functions and plain arrays, not closures and `array::from_fn`, in the per-pair loop, so
+    // that it is inlined into the wider builds of the node operator.
+    #[inline(always)]
+    fn dot(b: &[f64; T], q: &[f64; T]) -> f64 {
+        b.iter().zip(q).map(|(b, q)| b * q).sum()
+    }
     for (k, (s, &phi)) in second.iter_mut().zip(&phi[..n]).enumerate() {
         *s = if phi == 0.0 {
             [0.0; 6]
         } else {
-            let q = basis(k);
-            std::array::from_fn(|m| dot(&d2[m], &q) * phi)
+            let q = quadratic_basis(-sx[k] * inv_a, -sy[k] * inv_a, -sz[k] * inv_a);
+            [
+                dot(&d2[0], &q) * phi,
+                dot(&d2[1], &q) * phi,
+                dot(&d2[2], &q) * phi,
+                dot(&d2[3], &q) * phi,
+                dot(&d2[4], &q) * phi,
+                dot(&d2[5], &q) * phi,
+            ]
         };
     }
     Ok(())

@@ -336,7 +336,7 @@ fn node_operator(
 /// lanes of [`crate::shape::LANES`], then run four doubles to an instruction instead of two.
 /// The results are bitwise the same: rustc never fuses a multiply and an add, nor reorders
 /// a sum, so only the width of the instructions changes (checked by
-/// `avx2_build_matches_the_baseline_bitwise`; the coarse Taylor bar's `history.csv` to 3 µs
+/// `wider_builds_match_the_baseline_bitwise`; the coarse Taylor bar's `history.csv` to 3 µs
 /// is identical for every scheme). The coarse SNNI bar to 10 µs spent 93 and 101 ms per step in
 /// the shape functions with it, against 115 and 141 without (the two builds alternated).
 ///
@@ -365,11 +365,57 @@ unsafe fn node_operator_avx2(
     )
 }
 
+/// [`node_operator`] compiled for AVX-512 (F and VL) as well: a lane chunk of eight doubles
+/// is one register, and the 32 vector registers hold the moment matrix's ten partial sums
+/// with the chunk's separations and kernel values, where the AVX2 build's 16 spill them to
+/// the stack. Bitwise the same results, as for [`node_operator_avx2`]. The coarse SNNI bar
+/// to 10 µs spent 46.8 and 44.5 ms per step in the shape functions with it, against 52.2
+/// and 51.5 with the AVX2 build (alternated, `history.csv` identical).
+///
+/// # Safety
+///
+/// The CPU must have AVX-512 F and VL, AVX2 and FMA.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx512vl,avx2,fma")]
+unsafe fn node_operator_avx512(
+    kind: IntegrationKind,
+    unresolved: UnresolvedBasis,
+    node: &NodeOperands,
+    separations: &mut Separations,
+    scratch: &mut Vec<f64>,
+    gradients: &mut [DVec3],
+    second: Option<&mut [Hessian]>,
+) -> Result<bool, SingularMoment> {
+    node_operator(
+        kind,
+        unresolved,
+        node,
+        separations,
+        scratch,
+        gradients,
+        second,
+    )
+}
+
+/// The wider builds of [`node_operator`] this CPU can run, widest first.
+#[cfg(target_arch = "x86_64")]
+fn wider_node_operators() -> Vec<NodeOperator> {
+    use std::arch::is_x86_feature_detected as has;
+    let mut builds = Vec::new();
+    if has!("avx2") && has!("fma") {
+        if has!("avx512f") && has!("avx512vl") {
+            builds.push(node_operator_avx512 as NodeOperator);
+        }
+        builds.push(node_operator_avx2 as NodeOperator);
+    }
+    builds
+}
+
 /// The build of [`node_operator`] for the CPU this runs on.
 fn node_operator_for_this_cpu() -> NodeOperator {
     #[cfg(target_arch = "x86_64")]
-    if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma") {
-        return node_operator_avx2;
+    if let Some(&widest) = wider_node_operators().first() {
+        return widest;
     }
     node_operator
 }
@@ -492,16 +538,15 @@ mod tests {
     use crate::scenario::parse_str;
     use crate::solver::Simulation;
 
-    /// The AVX2 build of [`node_operator`] gives bitwise the baseline build's gradients and
-    /// stabilisation operators, for every base scheme, at every node of a jittered block
-    /// (boundary nodes included). It fails if the wider build reorders or fuses arithmetic.
-    /// On a CPU without AVX2 and FMA there is nothing to compare.
+    /// The AVX2 and AVX-512 builds of [`node_operator`] give bitwise the baseline build's
+    /// gradients and stabilisation operators, for every base scheme, at every node of a
+    /// jittered block (boundary nodes included). It fails if a wider build reorders or fuses
+    /// arithmetic. On a CPU without AVX2 and FMA there is nothing to compare.
     #[cfg(target_arch = "x86_64")]
     #[test]
-    fn avx2_build_matches_the_baseline_bitwise() {
-        if !(std::arch::is_x86_feature_detected!("avx2")
-            && std::arch::is_x86_feature_detected!("fma"))
-        {
+    fn wider_builds_match_the_baseline_bitwise() {
+        let wider = wider_node_operators();
+        if wider.is_empty() {
             println!("no AVX2 and FMA on this CPU: only the baseline build runs");
             return;
         }
@@ -551,7 +596,7 @@ mod tests {
                     let n = operands.row.len();
                     let (mut g, mut s) = (vec![DVec3::ZERO; n], vec![[0.0; 6]; n]);
                     let second = kind.stabilised().then_some(&mut s[..]);
-                    // SAFETY: both builds run on this CPU (AVX2 and FMA checked above).
+                    // SAFETY: `wider_node_operators` lists only builds this CPU runs.
                     let result = unsafe {
                         operator(
                             kind,
@@ -565,11 +610,10 @@ mod tests {
                     };
                     (result.expect("the cloud resolves the basis"), bits(&g, &s))
                 };
-                assert_eq!(
-                    build(node_operator),
-                    build(node_operator_avx2),
-                    "{kind:?}, node {node}"
-                );
+                let baseline = build(node_operator);
+                for (i, &wider) in wider.iter().enumerate() {
+                    assert_eq!(baseline, build(wider), "{kind:?}, node {node}, build {i}");
+                }
             }
         }
     }

@@ -18,6 +18,17 @@ use super::NodeOperands;
 use crate::scenario::UnresolvedBasis;
 use crate::shape::{self, Hessian, Separations, SingularMoment};
 
+/// The six face points of the cell: axis and side, `x_L ± s/2 e_k`, in the order their
+/// terms are summed.
+const FACES: [(DVec3, f64); 6] = [
+    (DVec3::X, 1.0),
+    (DVec3::X, -1.0),
+    (DVec3::Y, 1.0),
+    (DVec3::Y, -1.0),
+    (DVec3::Z, 1.0),
+    (DVec3::Z, -1.0),
+];
+
 /// Search radius covering all six face points: `a + s_max / 2`.
 pub fn search_radius(kernel_radius: f64, max_cell: f64) -> f64 {
     kernel_radius + 0.5 * max_cell
@@ -38,55 +49,58 @@ pub fn node_gradients(
     separations: &mut Separations,
     values: &mut Vec<f64>,
     gradients: &mut [DVec3],
-    mut second: Option<&mut [Hessian]>,
+    second: Option<&mut [Hessian]>,
 ) -> Result<bool, SingularMoment> {
     let s = node.volume.cbrt();
     separations.fill(node.x, node.row, node.positions);
-    gradients.fill(DVec3::ZERO);
-    values.resize(separations.padded_len(), 0.0);
+    let padded = separations.padded_len();
+    // One buffer of kernel values per face point, in the order of `FACES`, then one for the
+    // cell centre (MSNNI's second differences).
+    values.resize((FACES.len() + 1) * padded, 0.0);
+    let (face_values, centre_values) = values.split_at_mut(FACES.len() * padded);
     let n = node.row.len();
-    let (sx, sy, sz) = (
-        &separations.x[..n],
-        &separations.y[..n],
-        &separations.z[..n],
-    );
     let mut cell = CellPoints {
         node,
         separations,
         unresolved,
         constant_basis: false,
     };
-    if let Some(second) = second.as_deref_mut() {
+    if second.is_some() {
         // The centre value enters each axis' second difference twice, with weight -1/s.
-        let c = cell.correction(DVec3::ZERO, values)?;
-        for k in 0..n {
-            let centre = -2.0 / s * values[k] * c.factor(sx[k], sy[k], sz[k]);
-            second[k] = [centre, centre, centre, 0.0, 0.0, 0.0];
+        cell.scaled_values(DVec3::ZERO, -2.0 / s, centre_values)?;
+    }
+    for ((axis, sign), values) in FACES.into_iter().zip(face_values.chunks_exact_mut(padded)) {
+        cell.scaled_values(axis * (0.5 * s * sign), 1.0, values)?;
+    }
+    let constant_basis = cell.constant_basis;
+    let [px0, px1, py0, py1, pz0, pz1] =
+        [0, 1, 2, 3, 4, 5].map(|f| &face_values[f * padded..][..n]);
+    // n_f A_f / V_L = ±e_axis / s. Each component is `0 + psi(+) / s - psi(-) / s`, its two
+    // faces' terms in the order of `FACES` (the other faces add nothing to it).
+    let (plus, minus) = (1.0 / s, -1.0 / s);
+    let difference = |p: f64, m: f64| (0.0 + plus * p) + minus * m;
+    for (k, g) in gradients[..n].iter_mut().enumerate() {
+        *g = DVec3::new(
+            difference(px0[k], px1[k]),
+            difference(py0[k], py1[k]),
+            difference(pz0[k], pz1[k]),
+        );
+    }
+    if let Some(second) = second {
+        let second_difference = |centre: f64, p: f64, m: f64| (centre + p / s) + m / s;
+        for (k, h) in second[..n].iter_mut().enumerate() {
+            let c = centre_values[k];
+            *h = [
+                second_difference(c, px0[k], px1[k]),
+                second_difference(c, py0[k], py1[k]),
+                second_difference(c, pz0[k], pz1[k]),
+                0.0,
+                0.0,
+                0.0,
+            ];
         }
     }
-    for (d, axis) in [DVec3::X, DVec3::Y, DVec3::Z].into_iter().enumerate() {
-        for sign in [1.0, -1.0] {
-            let offset = axis * (0.5 * s * sign);
-            let c = cell.correction(offset, values)?;
-            // n_f A_f / V_L = ±e_axis / s; Psi_I(x_f) = phi_I c(r_I).
-            let weight = axis * (sign / s);
-            match second.as_deref_mut() {
-                None => {
-                    for k in 0..n {
-                        gradients[k] += weight * (values[k] * c.factor(sx[k], sy[k], sz[k]));
-                    }
-                }
-                Some(second) => {
-                    for k in 0..n {
-                        let psi = values[k] * c.factor(sx[k], sy[k], sz[k]);
-                        gradients[k] += weight * psi;
-                        second[k][d] += psi / s;
-                    }
-                }
-            }
-        }
-    }
-    Ok(cell.constant_basis)
+    Ok(constant_basis)
 }
 
 /// The points of node `L`'s cell: the RK correction at `x_L + offset`, noting any fall-back
@@ -116,5 +130,24 @@ impl CellPoints<'_> {
         )?;
         self.constant_basis |= c.constant_basis;
         Ok(c)
+    }
+
+    /// `scale Psi_I(x_L + offset) = scale phi_I c(r_I)` for the row's nodes, written over
+    /// the kernel values in `values`.
+    #[inline(always)]
+    fn scaled_values(
+        &mut self,
+        offset: DVec3,
+        scale: f64,
+        values: &mut [f64],
+    ) -> Result<(), SingularMoment> {
+        let c = self.correction(offset, values)?;
+        let n = self.node.row.len();
+        let s = self.separations;
+        let (sx, sy, sz) = (&s.x[..n], &s.y[..n], &s.z[..n]);
+        for k in 0..n {
+            values[k] = scale * values[k] * c.factor(sx[k], sy[k], sz[k]);
+        }
+        Ok(())
     }
 }
