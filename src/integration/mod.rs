@@ -224,39 +224,16 @@ impl GradientOperator {
     ) -> Result<(), ShapeFailure> {
         self.constant_basis_nodes = node_operators(
             kind,
+            beta,
             unresolved,
             particles,
             bodies,
             neighbours,
             &mut self.trial,
             &mut self.second,
+            &mut self.stiffening,
         )?;
-        self.stiffening.clear();
         if kind.stabilised() {
-            let (trial, second) = (&self.trial, &self.second);
-            self.stiffening
-                .par_extend((0..particles.len()).into_par_iter().map(|node| {
-                    let range = neighbours.row_range(node);
-                    let main: f64 = trial[range.clone()]
-                        .iter()
-                        .map(|g| g.length_squared())
-                        .sum();
-                    let w = stabilisation_weights(kind, particles.volume[node], beta)
-                        / particles.volume[node];
-                    let stab: f64 = second[range]
-                        .iter()
-                        .map(|h| {
-                            (0..3)
-                                .map(|k| w[k] * hessian_column(h, k).length_squared())
-                                .sum::<f64>()
-                        })
-                        .sum();
-                    if main > 0.0 {
-                        (1.0 + stab / main).sqrt()
-                    } else {
-                        1.0
-                    }
-                }));
             self.stabilisation_scale.clear();
             self.stabilisation_scale
                 .extend(self.stiffening.iter_mut().map(|f| {
@@ -268,6 +245,8 @@ impl GradientOperator {
                         1.0
                     }
                 }));
+        } else {
+            self.stiffening.clear();
         }
         if kind.variationally_consistent() {
             vc::correct(self, unresolved, particles, bodies, neighbours, facets)?;
@@ -276,6 +255,26 @@ impl GradientOperator {
             self.boundary_integral.clear();
         }
         Ok(())
+    }
+}
+
+/// How much a node's stabilisation stiffens it, `sqrt(1 + sum_k w_k sum_I |S_I e_k|^2 /
+/// sum_I |grad^Psi_I|^2)` ([`GradientOperator::stiffening`], before the cap) from its row of
+/// trial gradients and stabilisation operators and the weights `w_k = W_Lk / V_L`.
+fn node_stiffening(gradients: &[DVec3], second: &[Hessian], w: DVec3) -> f64 {
+    let main: f64 = gradients.iter().map(|g| g.length_squared()).sum();
+    let stab: f64 = second
+        .iter()
+        .map(|h| {
+            (0..3)
+                .map(|k| w[k] * hessian_column(h, k).length_squared())
+                .sum::<f64>()
+        })
+        .sum();
+    if main > 0.0 {
+        (1.0 + stab / main).sqrt()
+    } else {
+        1.0
     }
 }
 
@@ -420,22 +419,29 @@ fn node_operator_for_this_cpu() -> NodeOperator {
     node_operator
 }
 
-/// The uncorrected trial gradients (and stabilisation operators) of every node; returns the
-/// number of nodes with a point on the constant basis.
+/// The uncorrected trial gradients (and, for the stabilised schemes, the stabilisation
+/// operators and each node's [`node_stiffening`], formed while its row is in cache) of every
+/// node (MSNNI factor `beta`); returns the number of nodes with a point on the constant
+/// basis.
+#[allow(clippy::too_many_arguments)]
 fn node_operators(
     kind: IntegrationKind,
+    beta: f64,
     unresolved: UnresolvedBasis,
     particles: &Particles,
     bodies: &[Body],
     neighbours: &NeighbourList,
     gradients: &mut Vec<DVec3>,
     second: &mut Vec<Hessian>,
+    stiffening: &mut Vec<f64>,
 ) -> Result<usize, ShapeFailure> {
-    gradients.clear();
+    // Every node operator writes the whole of its rows, so the arrays are resized, not
+    // cleared: zeroing them each step took 6 % of a coarse NSNI step.
     gradients.resize(neighbours.pairs(), DVec3::ZERO);
-    second.clear();
     if kind.stabilised() {
         second.resize(neighbours.pairs(), [0.0; 6]);
+    } else {
+        second.clear();
     }
     let rows = split_rows_mut(gradients, &neighbours.offsets);
     let second_rows: Vec<Option<&mut [Hessian]>> = if kind.stabilised() {
@@ -446,14 +452,18 @@ fn node_operators(
     } else {
         (0..rows.len()).map(|_| None).collect()
     };
+    // One slot per node; the uncapped stiffening of a stabilised scheme's node, else 1.
+    stiffening.clear();
+    stiffening.resize(particles.len(), 1.0);
     let node_operator = node_operator_for_this_cpu();
     rows.into_par_iter()
         .zip(second_rows)
+        .zip(stiffening.par_iter_mut())
         .enumerate()
         .map_init(
             || (Vec::new(), Separations::default()),
             |(scratch, separations): &mut (Vec<f64>, Separations),
-             (node, (row_gradients, row_second))| {
+             (node, ((row_gradients, mut row_second), stiffening))| {
                 let body = &bodies[particles.body[node] as usize];
                 let row = neighbours.row(node);
                 if row.is_empty() {
@@ -467,8 +477,8 @@ fn node_operators(
                     positions: &particles.position,
                     kernel: &body.kernel,
                 };
-                // SAFETY: `node_operator_for_this_cpu` returns the AVX2 build only where the
-                // CPU has AVX2 and FMA; the baseline build is safe to call anywhere.
+                // SAFETY: `node_operator_for_this_cpu` returns a wider build only where the
+                // CPU has its features; the baseline build is safe to call anywhere.
                 let result = unsafe {
                     node_operator(
                         kind,
@@ -477,9 +487,14 @@ fn node_operators(
                         separations,
                         scratch,
                         row_gradients,
-                        row_second,
+                        row_second.as_deref_mut(),
                     )
                 };
+                if let Some(row_second) = row_second {
+                    let weights = stabilisation_weights(kind, operands.volume, beta);
+                    *stiffening =
+                        node_stiffening(row_gradients, row_second, weights / operands.volume);
+                }
                 result
                     .map(usize::from)
                     .map_err(|cause| ShapeFailure { node, cause })

@@ -139,8 +139,8 @@ pub(super) fn correct(
                 part[i as usize] += a * psi;
             }
         });
-    // phi_I(x_L) for every pair of the rows, once.
-    op.kernel_values.clear();
+    // phi_I(x_L) for every pair of the rows, once. (This array and the test gradients are
+    // written whole, so they are resized, not cleared.)
     op.kernel_values.resize(op.trial.len(), 0.0);
     let rows = split_rows_mut(&mut op.kernel_values, &neighbours.offsets);
     rows.into_par_iter().enumerate().for_each(|(node, phi)| {
@@ -173,7 +173,6 @@ pub(super) fn correct(
             .map(|(b, m)| (*b - m.truncate()) / m.w),
     );
     let xi = &op.xi;
-    op.test.clear();
     op.test.resize(trial.len(), DVec3::ZERO);
     let rows = split_rows_mut(&mut op.test, &neighbours.offsets);
     rows.into_par_iter()
