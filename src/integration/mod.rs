@@ -556,7 +556,8 @@ mod tests {
     /// The AVX2 and AVX-512 builds of [`node_operator`] give bitwise the baseline build's
     /// gradients and stabilisation operators, for every base scheme, at every node of a
     /// jittered block (boundary nodes included). It fails if a wider build reorders or fuses
-    /// arithmetic. On a CPU without AVX2 and FMA there is nothing to compare.
+    /// arithmetic, or if any build leaves an entry of the row unwritten. On a CPU without
+    /// AVX2 and FMA there is nothing to compare.
     #[cfg(target_arch = "x86_64")]
     #[test]
     fn wider_builds_match_the_baseline_bitwise() {
@@ -609,7 +610,9 @@ mod tests {
                 };
                 let build = |operator: NodeOperator| {
                     let n = operands.row.len();
-                    let (mut g, mut s) = (vec![DVec3::ZERO; n], vec![[0.0; 6]; n]);
+                    // NaN first: every build must write its whole row, as `node_operators`
+                    // relies on (it does not clear the arrays from step to step).
+                    let (mut g, mut s) = (vec![DVec3::NAN; n], vec![[f64::NAN; 6]; n]);
                     let second = kind.stabilised().then_some(&mut s[..]);
                     // SAFETY: `wider_node_operators` lists only builds this CPU runs.
                     let result = unsafe {
@@ -623,7 +626,13 @@ mod tests {
                             second,
                         )
                     };
-                    (result.expect("the cloud resolves the basis"), bits(&g, &s))
+                    let result = result.expect("the cloud resolves the basis");
+                    assert!(
+                        g.iter().all(|g| g.is_finite())
+                            && !(kind.stabilised() && s.iter().flatten().any(|x| x.is_nan())),
+                        "{kind:?}, node {node}: an entry of the row was left unwritten"
+                    );
+                    (result, bits(&g, &s))
                 };
                 let baseline = build(node_operator);
                 for (i, &wider) in wider.iter().enumerate() {

@@ -104,8 +104,9 @@ pub fn node_gradients(
 }
 
 /// The points of node `L`'s cell: the RK correction at `x_L + offset`, noting any fall-back
-/// to the constant basis. (A method, not a closure, so that it is inlined into the AVX2
-/// build of [`super::node_operator`]; a closure is compiled on its own, without it.)
+/// to the constant basis. (A method, not a closure, so that it is inlined into the wider
+/// builds of [`super::node_operator`]; a closure that is not inlined is compiled on its own,
+/// without their features.)
 struct CellPoints<'a> {
     node: &'a NodeOperands<'a>,
     separations: &'a Separations,
