@@ -644,8 +644,8 @@ fn implicit_gradients_with(
     let inv_a2 = inv_a * inv_a;
     let d2: [[f64; T]; 6] =
         std::array::from_fn(|m| std::array::from_fn(|j| inv[4 + m][j] * inv_a2));
-    // Functions and plain arrays, not closures and `array::from_fn`, in the per-pair loop, so
-    // that it is inlined into the wider builds of the node operator.
+    // A function and a plain array, not a closure and `array::from_fn`, in the per-pair loop,
+    // so that it is inlined into the wider builds of the node operator.
     #[inline(always)]
     fn dot(b: &[f64; T], q: &[f64; T]) -> f64 {
         b.iter().zip(q).map(|(b, q)| b * q).sum()
@@ -654,7 +654,7 @@ fn implicit_gradients_with(
         *s = if phi == 0.0 {
             [0.0; 6]
         } else {
-            let q = quadratic_basis(-sx[k] * inv_a, -sy[k] * inv_a, -sz[k] * inv_a);
+            let q = basis(k);
             [
                 dot(&d2[0], &q) * phi,
                 dot(&d2[1], &q) * phi,

@@ -410,13 +410,16 @@ fn wider_node_operators() -> Vec<NodeOperator> {
     builds
 }
 
-/// The build of [`node_operator`] for the CPU this runs on.
+/// The build of [`node_operator`] for the CPU this runs on (chosen once).
 fn node_operator_for_this_cpu() -> NodeOperator {
-    #[cfg(target_arch = "x86_64")]
-    if let Some(&widest) = wider_node_operators().first() {
-        return widest;
-    }
-    node_operator
+    static BUILD: std::sync::OnceLock<NodeOperator> = std::sync::OnceLock::new();
+    *BUILD.get_or_init(|| {
+        #[cfg(target_arch = "x86_64")]
+        if let Some(&widest) = wider_node_operators().first() {
+            return widest;
+        }
+        node_operator
+    })
 }
 
 /// The uncorrected trial gradients (and, for the stabilised schemes, the stabilisation
