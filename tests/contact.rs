@@ -154,7 +154,7 @@ fn head_on_spheres_conserve_momentum_and_separate() {
     );
 }
 
-/// A soft block (40 x 40 x 20 mm, 5 mm spacing, E = 10 MPa so that the step is long) on a
+/// A soft block (40 x 40 x 20 mm, 5 mm spacing, E = 1 MPa so that the step is long) on a
 /// rigid plate of the same material (320 mm long, so that a block sliding at 1 m/s is still
 /// wholly on it after 0.26 s) under gravity `g = 9.81 m/s^2`, with friction `mu` and initial sliding
 /// velocity `v0` along x. Returns `(time, block velocity x, block kinetic energy)` each step
@@ -176,7 +176,7 @@ fn block_on_plate(mu: f64, v0: f64, steps: u64) -> (Vec<(f64, f64, f64)>, f64, S
             name: "block",
             shape: Box(min: (0.0, 0.0, 0.0), max: (0.04, 0.04, 0.02)),
             spacing: 0.005,
-            material: (density: 1000.0, youngs_modulus: 1e7, poisson_ratio: 0.3,
+            material: (density: 1000.0, youngs_modulus: 1e6, poisson_ratio: 0.3,
                        yield_stress: 1e9, hardening: Perfect),
             velocity: ({v0}, 0.0, 0.0),
         ),
@@ -184,7 +184,7 @@ fn block_on_plate(mu: f64, v0: f64, steps: u64) -> (Vec<(f64, f64, f64)>, f64, S
             name: "plate",
             shape: Box(min: (-0.02, -0.02, -0.015), max: (0.3, 0.06, 0.0)),
             spacing: 0.005,
-            material: (density: 1000.0, youngs_modulus: 1e7, poisson_ratio: 0.3,
+            material: (density: 1000.0, youngs_modulus: 1e6, poisson_ratio: 0.3,
                        yield_stress: 1e9, hardening: Perfect),
             motion: Prescribed,
         ),
@@ -245,7 +245,7 @@ fn slope(history: &[(f64, f64, f64)], t0: f64, t1: f64) -> f64 {
 /// fitted over 0.02–0.25 s and must be within 5 % of `mu g = 2.943 m/s^2`.
 #[test]
 fn sliding_block_decelerates_at_mu_g() {
-    let steps = 12_000;
+    let steps = 4_000;
     let (history, _, sim) = block_on_plate(0.3, 1.0, steps);
     let t_end = sim.time;
     assert!(t_end > 0.25, "only {t_end} s simulated");
@@ -261,21 +261,21 @@ fn sliding_block_decelerates_at_mu_g() {
 /// Frictionless: the sliding block keeps its tangential velocity within 1 % over 0.25 s.
 #[test]
 fn frictionless_block_keeps_sliding() {
-    let (history, _, _) = block_on_plate(0.0, 1.0, 11_000);
+    let (history, _, _) = block_on_plate(0.0, 1.0, 3_700);
     let (t, v, _) = *history.last().unwrap();
     println!("velocity after {t:.3} s: {v:.5} m/s (from 1)");
     assert!(t > 0.2);
     assert!((v - 1.0).abs() < 0.01, "{v}");
 }
 
-/// Static equilibrium: a block resting on a plate under gravity stays put for 10,000 steps
+/// Static equilibrium: a block resting on a plate under gravity stays put for 3,200 steps
 /// (0.22 s here; free fall would take it 0.24 m down, 48 spacings): no node moves by a
 /// tenth of a spacing, and the kinetic energy stays below the potential energy of a tenth
 /// of a spacing's fall, `M g h / 10`, without growing (the largest value over the last
 /// quarter is no more than twice that over the first).
 #[test]
 fn resting_block_stays_put() {
-    let steps = 10_000;
+    let steps = 3_200;
     let spacing = 0.005;
     let (history, max_displacement, sim) = block_on_plate(0.3, 0.0, steps);
     let (mass, _) = centre_of_mass(&sim.particles, sim.bodies[0].nodes.clone());

@@ -23,7 +23,9 @@
 //!   stabilisation stresses, NSNI's height would be +1.03 %.
 //!   Measured at 40 µs unless stated, with the stabilisation stresses' loading condition
 //!   and bound (README, Method notes); VC-MSNNI and VC-NSNI are their full runs at the
-//!   scenario's CFL 0.5 with the same code.
+//!   scenario's CFL 0.5 with the same code. The coarse values are at CFL 0.5 too; the
+//!   stabilised schemes' coarse runs, at 0.8 ([`STABILISED_CFL`]), differ from them by at
+//!   most 0.22 % (below).
 //! - **face roughness**: the stabilised schemes' impact face is smooth (below 0.35 lattice
 //!   steps, [`SMOOTH`]); DNI's and SNNI's is rough (above 0.5, [`ROUGH`]), as the seed
 //!   reports (full resolution: DNI 0.96, SNNI 0.89, VC-MSNNI 0.23, VC-NSNI 0.12). VC-SNNI,
@@ -32,6 +34,32 @@
 //!   (+ viscous)`, each computed on its own, within 2 %. For the VC schemes, whose corrected test gradients
 //!   make the force non-conservative, the work of the correction (`vc_correction`) is
 //!   taken out first: the rest must close within the same 2 %.
+//!
+//! **Courant number.** DNI, SNNI and VC-SNNI run at the scenarios' CFL 0.5; the stabilised
+//! schemes (NSNI, MSNNI and their VC forms) and the kernel-contact wall at 0.8
+//! ([`STABILISED_CFL`]), which takes 37 % of the steps out of the most expensive runs of
+//! this file. Measured on the coarse bar at 40 µs, CFL 0.5 against 0.8 (`slrkpm run
+//! scenarios/taylor_bar_coarse.ron --set end_time=40e-6 --set cfl=...`):
+//!
+//! | scheme | height (cm) | radius (cm) | energy balance (after the VC correction) | steps |
+//! |---|---|---|---|---|
+//! | NSNI | 1.6686 → 1.6679 (−0.04 %) | 0.6802 → 0.6811 (+0.13 %) | +0.24 → +0.42 % | 1,467 → 917 |
+//! | VC-NSNI | 1.6642 → 1.6642 (0.00 %) | 0.6991 → 0.6991 (0.00 %) | +0.23 → +0.41 % | 1,467 → 917 |
+//! | MSNNI | 1.6607 → 1.6605 (−0.01 %) | 0.6721 → 0.6736 (+0.22 %) | +0.39 → +0.72 % | 1,058 → 661 |
+//! | VC-MSNNI | 1.6507 → 1.6517 (+0.06 %) | 0.6712 → 0.6726 (+0.21 %) | +0.36 → +0.67 % | 1,057 → 660 |
+//! | SNNI | 1.6521 → 1.6519 (−0.01 %) | 0.7342 → 0.7449 (+1.5 %) | +0.43 → **+5.4 %** | 982 → 614 |
+//!
+//! The stabilised schemes move by a quarter of a per cent at most, a twentieth of the
+//! radius band, and their energy balance stays a third of its band; most of its growth is
+//! made at the impact (NSNI: +0.18 % at 4 µs at CFL 0.5, +0.33 % at 0.8). The step is
+//! still well inside the stability limit: NSNI's stiffening makes its step
+//! `dt omega_max / 2` = 0.35 at CFL 0.5 (`tests/elastodynamics.rs`), so 0.56 at 0.8. The
+//! unstabilised schemes do not hold at 0.8: SNNI's total energy, flat at +0.82 % from 4 to
+//! 22 µs, then grows by 4.5 % while the bar comes to rest (with the bulk viscosity, by
+//! 3.4 % between 32 and 34 µs), and its radius moves by 1.5 %; DNI's radius moves by 1.6 %.
+//! So SNNI, DNI and VC-SNNI (SNNI's integration with the correction) stay at 0.5. On the
+//! kernel-contact wall the step is set by the wall's wave speed, twice the bar's (see that
+//! test), so at 0.8 the bar's own Courant number is 0.4, below the plane's.
 //!
 //! **End time.** The coarse runs stop at 40 µs ([`END_TIME`]), not the scenarios' 80 µs: the
 //! coarse bar has come to rest by about 30 µs (kinetic energy under 0.5 % of the initial),
@@ -43,7 +71,9 @@
 //! has just come to rest, would not do: the height is then 0.65–0.77 % below its final
 //! value (it springs back elastically), most of the 1 % band. This file is the longest part
 //! of CI: stopping at 40 µs took it from 2,152 s (the previous CI log, partly shared) to
-//! 1,653 s (warm and quiet). The runs go one at a time ([`one_bar_at_a_time`]), each with
+//! 1,653 s (warm and quiet); the Courant number above and the bulk-viscosity bar's shorter
+//! run, from 1,195 s (stop 20's CI run on this machine) to 709 s (`cargo test --release
+//! --test taylor_bar`, warm). The runs go one at a time ([`one_bar_at_a_time`]), each with
 //! both cores. What the second half of the run used to catch, the slow energy pump of the
 //! stabilisation stresses at rest (the coarse VC-NSNI bar failed at 78.9 µs before the
 //! loading condition), is held at the material point by
@@ -64,8 +94,6 @@ const SNNI: (f64, f64) = (0.7190, 1.6486);
 const VC_MSNNI: (f64, f64) = (0.7068, 1.6516);
 /// VC-NSNI at the scenario's CFL 0.5, without a bulk viscosity.
 const VC_NSNI: (f64, f64) = (0.7168, 1.6619);
-/// SNNI at full resolution with the bulk viscosity (`Q1 = 1.5`, `Q2 = 0.06`).
-const SNNI_VISCOUS: (f64, f64) = (0.7193, 1.6517);
 /// Full resolution against the kernel-contact wall, `slrkpm run scenarios/taylor_bar.ron`
 /// (SNNI, the wall at four times the bar's modulus): the rim radius (`radius_rim_cm`) and
 /// the height.
@@ -73,6 +101,10 @@ const SNNI_WALL: (f64, f64) = (0.7593, 1.6465);
 
 /// End time of the coarse runs (s); see the module docs for why it is half the scenarios'.
 const END_TIME: f64 = 40e-6;
+
+/// The Courant number of the stabilised schemes' coarse runs and of the kernel-contact
+/// wall's, against the scenarios' 0.5; see the module docs for what it changes.
+const STABILISED_CFL: &str = "cfl=0.8";
 
 /// Face roughness (`face_roughness`, lattice steps) of a smooth impact face: the stabilised
 /// schemes'.
@@ -190,17 +222,17 @@ fn coarse_taylor_bar_snni() {
 
 #[test]
 fn coarse_taylor_bar_vc_msnni() {
-    check("VcMsnni", VC_MSNNI, SMOOTH, 0.02);
+    check_with("VcMsnni", &[STABILISED_CFL], VC_MSNNI, SMOOTH, 0.02);
 }
 
 #[test]
 fn coarse_taylor_bar_msnni() {
-    check("Msnni", VC_MSNNI, SMOOTH, 0.02);
+    check_with("Msnni", &[STABILISED_CFL], VC_MSNNI, SMOOTH, 0.02);
 }
 
 #[test]
 fn coarse_taylor_bar_nsni() {
-    check("Nsni", VC_NSNI, SMOOTH, 0.02);
+    check_with("Nsni", &[STABILISED_CFL], VC_NSNI, SMOOTH, 0.02);
 }
 
 /// VC-SNNI: the VC correction does not stabilise SNNI, and its face, like SNNI's, is not
@@ -217,24 +249,51 @@ fn coarse_taylor_bar_vc_snni() {
 
 #[test]
 fn coarse_taylor_bar_vc_nsni() {
-    check("VcNsni", VC_NSNI, SMOOTH, 0.02);
+    check_with("VcNsni", &[STABILISED_CFL], VC_NSNI, SMOOTH, 0.02);
 }
 
+/// End time of the bulk-viscosity run (s): the impact, where the viscosity does its work.
+const VISCOUS_END_TIME: f64 = 10e-6;
+
 /// SNNI with the bulk viscosity at LS-DYNA's defaults (`Q1 = 1.5`, `Q2 = 0.06`), at the
-/// scenario's CFL 0.5, against the full-resolution run with the same viscosity. The
-/// viscosity dissipates (about 1.3 % of the initial kinetic energy at full resolution, most
-/// of it at the impact), and only in compression, so its work is positive.
+/// scenario's CFL 0.5, through the impact only ([`VISCOUS_END_TIME`]). The viscosity acts
+/// only in compression, so its work is positive, and almost all of it is done at the impact:
+/// on the coarse bar 1.41 % of the initial kinetic energy by 2 µs, 1.65 % by 10 µs and
+/// 1.72 % by 40 µs; at full resolution 1.3 % over the whole run (README, "Validation").
+/// At 10 µs the viscous work must exceed 1 % of the initial kinetic energy, and the energy
+/// balance, viscous work included, close within 2 % (measured +0.42 %; +0.50 % at 40 µs).
+///
+/// The bar's shape is not held here. On the full-resolution SNNI bar the viscosity moves
+/// the height by 0.19 % and the radii by at most 0.5 %, a tenth of the bands of
+/// `coarse_taylor_bar_snni`, which holds the same integration to the end, so those bands
+/// could not tell the viscosity's effect on the shape from none. The run used to go to
+/// 40 µs for that check alone: 1,050 steps, against 266 to 10 µs.
 #[test]
 fn coarse_taylor_bar_snni_with_bulk_viscosity() {
-    let result = check_with(
+    let end_time = format!("end_time={VISCOUS_END_TIME:e}");
+    let result = run_coarse(
         "Snni",
-        &["bulk_viscosity.quadratic=1.5", "bulk_viscosity.linear=0.06"],
-        SNNI_VISCOUS,
-        ROUGH,
-        0.02,
+        &[
+            "bulk_viscosity.quadratic=1.5",
+            "bulk_viscosity.linear=0.06",
+            &end_time,
+        ],
     );
-    let e = &result.summary.energy;
-    assert!(e.last.viscous > 0.005 * e.initial_kinetic, "{:?}", e.last);
+    let s = &result.summary;
+    let e = &s.energy;
+    println!(
+        "SNNI with the bulk viscosity to {:.1} µs: viscous work {:.3} %, energy error {:.3} %, \
+         {} steps",
+        1e6 * s.simulated_time,
+        100.0 * e.last.viscous / e.initial_kinetic,
+        100.0 * e.relative_error,
+        s.steps
+    );
+    assert_eq!(s.status, "completed");
+    assert!(s.simulated_time >= VISCOUS_END_TIME * (1.0 - 1e-9));
+    assert!(s.simulated_time < END_TIME);
+    assert!(e.last.viscous > 0.01 * e.initial_kinetic, "{:?}", e.last);
+    assert!(e.relative_error.abs() < 0.02, "{:?}", e);
 }
 
 /// The coarse SNNI bar on the kinematic rigid plane (`coarse_taylor_bar_snni`) at
@@ -245,19 +304,24 @@ const COARSE_SNNI_PLANE: (f64, f64, f64) = (0.7289, 0.7401, 1.6521);
 /// The wall as a rigid body in kernel contact, as in the seed (`taylor_bar_coarse_wall.ron`,
 /// SNNI, the wall at four times the bar's modulus), against the kinematic plane: the issue's
 /// target is that the two walls agree within 1 %, and here they do at 40 µs in height
-/// (measured −0.12 %), rim radius (the mean around the rim of the initial bottom layer,
-/// −0.93 %) and farthest node (−0.11 %); at 80 µs they did by −0.01 %, −0.88 % and
-/// −0.03 %. The bottom layer's x and y extents, set by the one or two rim nodes nearest the
+/// (measured −0.21 %), rim radius (the mean around the rim of the initial bottom layer,
+/// −0.80 %) and farthest node (+0.14 %). The wall's wave speed sets the step, so the wall
+/// runs at [`STABILISED_CFL`], the bar's own Courant number 0.4; at the scenario's 0.5 (1,999
+/// steps against 1,249) the three were −0.12 %, −0.92 % and −0.11 % at 40 µs, and
+/// −0.01 %, −0.88 % and −0.03 % at 80 µs, the energy balance +0.12 % against +0.21 %. The bottom layer's x and y extents, set by the one or two rim nodes nearest the
 /// lattice axes, differ by −1.3 % on this lattice and are not held to 1 % (full
 /// resolution: +0.40 %). With the bar's own modulus for the wall the rim radius
 /// was 1.1 % larger than on the plane at 80 µs (README, "The wall"), so the test fails if the
 /// layer loses its stiffness. The run is held, like the schemes above, to the
 /// full-resolution run of the same wall (`taylor_bar.ron`): height within 1 %, rim radius
-/// within 6 % (measured −4.9 %). Energy, contact work included, within 2 %; the wall takes
+/// within 6 % (measured −4.8 %). Energy, contact work included, within 2 %; the wall takes
 /// no work (it does not move).
 #[test]
 fn coarse_taylor_bar_kernel_contact_wall() {
-    let scenario = coarse_scenario("scenarios/taylor_bar_coarse_wall.ron", &[]);
+    let scenario = coarse_scenario(
+        "scenarios/taylor_bar_coarse_wall.ron",
+        &[STABILISED_CFL.to_string()],
+    );
     let options = RunOptions {
         out_dir: None,
         quiet: true,
