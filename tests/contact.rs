@@ -269,7 +269,7 @@ fn frictionless_block_keeps_sliding() {
 }
 
 /// Static equilibrium: a block resting on a plate under gravity stays put for 3,200 steps
-/// (0.22 s here; free fall would take it 0.24 m down, 48 spacings): no node moves by a
+/// (0.22 s here; free fall would take it 0.23 m down, 47 spacings): no node moves by a
 /// tenth of a spacing, and the kinetic energy stays below the potential energy of a tenth
 /// of a spacing's fall, `M g h / 10`, without growing (the largest value over the last
 /// quarter is no more than twice that over the first).

@@ -37,7 +37,7 @@
 //!
 //! **Courant number.** DNI, SNNI and VC-SNNI run at the scenarios' CFL 0.5; the stabilised
 //! schemes (NSNI, MSNNI and their VC forms) and the kernel-contact wall at 0.8
-//! ([`STABILISED_CFL`]), which takes 37 % of the steps out of the most expensive runs of
+//! ([`STABILISED_CFL`]), which takes 37.5 % of the steps out of the most expensive runs of
 //! this file. Measured on the coarse bar at 40 µs, CFL 0.5 against 0.8 (`slrkpm run
 //! scenarios/taylor_bar_coarse.ron --set end_time=40e-6 --set cfl=...`):
 //!
@@ -48,20 +48,27 @@
 //! | MSNNI | 1.6607 → 1.6605 (−0.01 %) | 0.6721 → 0.6736 (+0.22 %) | +0.39 → +0.72 % | 1,058 → 661 |
 //! | VC-MSNNI | 1.6507 → 1.6517 (+0.06 %) | 0.6712 → 0.6726 (+0.21 %) | +0.36 → +0.67 % | 1,057 → 660 |
 //! | SNNI | 1.6521 → 1.6519 (−0.01 %) | 0.7342 → 0.7449 (+1.5 %) | +0.43 → **+5.4 %** | 982 → 614 |
+//! | DNI | 1.6509 → 1.6490 (−0.12 %) | 0.7348 → 0.7462 (+1.6 %) | +0.43 → +0.89 % | 982 → 614 |
+//! | VC-SNNI | 1.6524 → 1.6503 (−0.13 %) | 0.7112 → 0.7136 (+0.34 %) | +0.37 → +0.73 % | 982 → 614 |
 //!
-//! The stabilised schemes move by a quarter of a per cent at most, a twentieth of the
-//! radius band, and their energy balance stays a third of its band; most of its growth is
-//! made at the impact (NSNI: +0.18 % at 4 µs at CFL 0.5, +0.33 % at 0.8). The step is
-//! still well inside the stability limit: NSNI's stiffening makes its step
-//! `dt omega_max / 2` = 0.35 at CFL 0.5 (`tests/elastodynamics.rs`), so 0.56 at 0.8. The
-//! unstabilised schemes do not hold at 0.8: SNNI's total energy, flat at +0.82 % from 4 to
-//! 22 µs, then grows by 4.5 % while the bar comes to rest (with the bulk viscosity, by
-//! 3.4 % between 32 and 34 µs), and its radius moves by 1.5 %; DNI's radius moves by 1.6 %.
-//! So SNNI, DNI and VC-SNNI (SNNI's integration with the correction) stay at 0.5. On the
-//! kernel-contact wall the step is set by the wall's wave speed, twice the bar's (see that
-//! test), so at 0.8 the bar's own Courant number is 0.4, below the plane's.
+//! The stabilised schemes move by 0.22 % at most, under a twenty-fifth of the radius band,
+//! and their energy balance stays within 36 % of its band; most of its growth is made at
+//! the impact (NSNI: +0.18 % at 4 µs at CFL 0.5, +0.33 % at 0.8). The step stays inside
+//! the stability limit `dt omega_max / 2 < 1`: with NSNI's stiffening it is 0.35 at CFL 0.5
+//! for the free elastic bar (`tests/elastodynamics.rs`) and at most 0.47 in the full bar's
+//! plastic foot (README, "Validation"), so 0.56 and 0.75 at 0.8. SNNI does not hold at
+//! 0.8: its total energy, flat at +0.82 % from 4 to 22 µs, then grows by 4.6 % while the
+//! bar comes to rest (with the bulk viscosity, by 3.4 % between 32 and 34 µs), outside the
+//! 2 % band. DNI and VC-SNNI stay inside their bands at 0.8, but they are unstabilised like
+//! SNNI (VC-SNNI is SNNI's integration with the correction), the spurious modes behind
+//! SNNI's growth are theirs too, and DNI's radius moves by 1.6 %; so all three stay at 0.5.
+//! On the kernel-contact wall the step is set by the wall's wave speed, twice the bar's (see
+//! that test), so at 0.8 the bar's own Courant number is 0.4, below the plane's; the
+//! contact layer, whose stability that step is for, is then at 0.8 of it, and the run's
+//! energy balance goes from +0.12 % to +0.21 %.
 //!
-//! **End time.** The coarse runs stop at 40 µs ([`END_TIME`]), not the scenarios' 80 µs: the
+//! **End time.** The coarse runs stop at 40 µs ([`END_TIME`]), not the scenarios' 80 µs
+//! (the bulk-viscosity run at 10 µs, see its test): the
 //! coarse bar has come to rest by about 30 µs (kinetic energy under 0.5 % of the initial),
 //! and from 40 to 80 µs its height moves by at most 0.17 % and its radius by at most
 //! 0.23 % (DNI, SNNI, VC-SNNI, VC-NSNI; coarse SNNI: 1.6521 → 1.6527 cm,
@@ -73,7 +80,8 @@
 //! of CI: stopping at 40 µs took it from 2,152 s (the previous CI log, partly shared) to
 //! 1,653 s (warm and quiet); the Courant number above and the bulk-viscosity bar's shorter
 //! run, from 1,195 s (stop 20's CI run on this machine) to 709 s (`cargo test --release
-//! --test taylor_bar`, warm). The runs go one at a time ([`one_bar_at_a_time`]), each with
+//! --test taylor_bar`, warm) and 569 s (a clean-clone `.ci/run` half an hour later; the
+//! host's speed varies by that much from hour to hour). The runs go one at a time ([`one_bar_at_a_time`]), each with
 //! both cores. What the second half of the run used to catch, the slow energy pump of the
 //! stabilisation stresses at rest (the coarse VC-NSNI bar failed at 78.9 µs before the
 //! loading condition), is held at the material point by
@@ -119,7 +127,7 @@ const NOT_SMOOTH: Range<f64> = 0.35..f64::INFINITY;
 /// busy through rayon's pool, and two bars of 8,460 nodes sharing it only contend for the
 /// cores and the caches: `coarse_taylor_bar_snni` and `..._snni_with_bulk_viscosity` took
 /// 169 s two at a time and 145 s one after the other (`--test-threads=2` and `1`, the same
-/// binary, one after the other on a quiet machine).
+/// binary, one after the other on a quiet machine; the viscous run then went to 40 µs).
 fn one_bar_at_a_time() -> MutexGuard<'static, ()> {
     static BAR: Mutex<()> = Mutex::new(());
     // A failed test poisons the lock; the others still run, one at a time.
@@ -264,10 +272,15 @@ const VISCOUS_END_TIME: f64 = 10e-6;
 /// balance, viscous work included, close within 2 % (measured +0.42 %; +0.50 % at 40 µs).
 ///
 /// The bar's shape is not held here. On the full-resolution SNNI bar the viscosity moves
-/// the height by 0.19 % and the radii by at most 0.5 %, a tenth of the bands of
-/// `coarse_taylor_bar_snni`, which holds the same integration to the end, so those bands
-/// could not tell the viscosity's effect on the shape from none. The run used to go to
-/// 40 µs for that check alone: 1,050 steps, against 266 to 10 µs.
+/// the height by 0.19 % and the radii by at most 0.5 %, a fifth of the height band and a
+/// twelfth of the radius band of `coarse_taylor_bar_snni`, which holds the same
+/// integration to the end, so those bands could not tell the viscosity's effect on the
+/// shape from none. The run used to go to 40 µs (1,050 steps, against 266 to 10 µs). What
+/// that also covered, and this run does not: the viscosity while the bar comes to rest and
+/// springs back. There its work stays flat (1.72 % from 22 to 40 µs at CFL 0.5), as it
+/// should with `tr D` near zero; at CFL 0.8 it grew from 1.98 % to 5.03 % between 32 and
+/// 34 µs, and the total energy by 3.4 % (the module docs), so a viscosity that pumped
+/// energy at rest would now go unseen here.
 #[test]
 fn coarse_taylor_bar_snni_with_bulk_viscosity() {
     let end_time = format!("end_time={VISCOUS_END_TIME:e}");
@@ -308,7 +321,8 @@ const COARSE_SNNI_PLANE: (f64, f64, f64) = (0.7289, 0.7401, 1.6521);
 /// −0.80 %) and farthest node (+0.14 %). The wall's wave speed sets the step, so the wall
 /// runs at [`STABILISED_CFL`], the bar's own Courant number 0.4; at the scenario's 0.5 (1,999
 /// steps against 1,249) the three were −0.12 %, −0.92 % and −0.11 % at 40 µs, and
-/// −0.01 %, −0.88 % and −0.03 % at 80 µs, the energy balance +0.12 % against +0.21 %. The bottom layer's x and y extents, set by the one or two rim nodes nearest the
+/// −0.01 %, −0.88 % and −0.03 % at 80 µs, the energy balance +0.12 % against +0.21 %.
+/// The bottom layer's x and y extents, set by the one or two rim nodes nearest the
 /// lattice axes, differ by −1.3 % on this lattice and are not held to 1 % (full
 /// resolution: +0.40 %). With the bar's own modulus for the wall the rim radius
 /// was 1.1 % larger than on the plane at 80 µs (README, "The wall"), so the test fails if the
