@@ -65,7 +65,10 @@
 //! On the kernel-contact wall the step is set by the wall's wave speed, twice the bar's (see
 //! that test), so at 0.8 the bar's own Courant number is 0.4, below the plane's; the
 //! contact layer, whose stability that step is for, is then at 0.8 of it, and the run's
-//! energy balance goes from +0.12 % to +0.21 %.
+//! energy balance goes from +0.12 % to +0.21 %. What 0.8 would hide: at full resolution
+//! on the kernel-contact wall (`taylor_bar.ron`), VC-NSNI at CFL 0.8 fails at 45.4 µs with
+//! the bar at rest, and at 0.5 runs through to 60 µs (README, "The wall"). The coarse runs
+//! stop at 40 µs, so at either Courant number they could not see a failure that late.
 //!
 //! **End time.** The coarse runs stop at 40 µs ([`END_TIME`]), not the scenarios' 80 µs
 //! (the bulk-viscosity run at 10 µs, see its test): the
