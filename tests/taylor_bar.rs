@@ -24,7 +24,7 @@
 //!   Measured at 40 µs unless stated, with the stabilisation stresses' loading condition
 //!   and bound (README, Method notes); VC-MSNNI and VC-NSNI are their full runs at the
 //!   scenario's CFL 0.5 with the same code. The coarse values are at CFL 0.5 too; the
-//!   stabilised schemes' coarse runs, at 0.8 ([`STABILISED_CFL`]), differ from them by at
+//!   stabilised schemes' coarse runs, at 0.8 ([`LONG_STEP_CFL`]), differ from them by at
 //!   most 0.22 % (below).
 //! - **face roughness**: the stabilised schemes' impact face is smooth (below 0.35 lattice
 //!   steps, [`SMOOTH`]); DNI's and SNNI's is rough (above 0.5, [`ROUGH`]), as the seed
@@ -37,7 +37,7 @@
 //!
 //! **Courant number.** DNI, SNNI and VC-SNNI run at the scenarios' CFL 0.5; the stabilised
 //! schemes (NSNI, MSNNI and their VC forms) and the kernel-contact wall at 0.8
-//! ([`STABILISED_CFL`]), which takes 37.5 % of the steps out of the most expensive runs of
+//! ([`LONG_STEP_CFL`]), which takes 37.5 % of the steps out of the most expensive runs of
 //! this file. Measured on the coarse bar at 40 µs, CFL 0.5 against 0.8 (`slrkpm run
 //! scenarios/taylor_bar_coarse.ron --set end_time=40e-6 --set cfl=...`):
 //!
@@ -67,8 +67,9 @@
 //! contact layer, whose stability that step is for, is then at 0.8 of it, and the run's
 //! energy balance goes from +0.12 % to +0.21 %. What 0.8 would hide: at full resolution
 //! on the kernel-contact wall (`taylor_bar.ron`), VC-NSNI at CFL 0.8 fails at 45.4 µs with
-//! the bar at rest, and at 0.5 runs through to 60 µs (README, "The wall"). The coarse runs
-//! stop at 40 µs, so at either Courant number they could not see a failure that late.
+//! the bar at rest, and at 0.5 runs through to the end, 80 µs (README, "The wall"). The
+//! coarse runs stop at 40 µs, so at either Courant number they could not see a failure that
+//! late.
 //!
 //! **End time.** The coarse runs stop at 40 µs ([`END_TIME`]), not the scenarios' 80 µs
 //! (the bulk-viscosity run at 10 µs, see its test): the
@@ -113,9 +114,10 @@ const SNNI_WALL: (f64, f64) = (0.7593, 1.6465);
 /// End time of the coarse runs (s); see the module docs for why it is half the scenarios'.
 const END_TIME: f64 = 40e-6;
 
-/// The Courant number of the stabilised schemes' coarse runs and of the kernel-contact
-/// wall's, against the scenarios' 0.5; see the module docs for what it changes.
-const STABILISED_CFL: &str = "cfl=0.8";
+/// The Courant number of the runs that take the longer step, against the scenarios' 0.5:
+/// the stabilised schemes' coarse bars and the kernel-contact wall's; see the module docs
+/// for what it changes and why DNI, SNNI and VC-SNNI stay at 0.5.
+const LONG_STEP_CFL: &str = "cfl=0.8";
 
 /// Face roughness (`face_roughness`, lattice steps) of a smooth impact face: the stabilised
 /// schemes'.
@@ -233,17 +235,17 @@ fn coarse_taylor_bar_snni() {
 
 #[test]
 fn coarse_taylor_bar_vc_msnni() {
-    check_with("VcMsnni", &[STABILISED_CFL], VC_MSNNI, SMOOTH, 0.02);
+    check_with("VcMsnni", &[LONG_STEP_CFL], VC_MSNNI, SMOOTH, 0.02);
 }
 
 #[test]
 fn coarse_taylor_bar_msnni() {
-    check_with("Msnni", &[STABILISED_CFL], VC_MSNNI, SMOOTH, 0.02);
+    check_with("Msnni", &[LONG_STEP_CFL], VC_MSNNI, SMOOTH, 0.02);
 }
 
 #[test]
 fn coarse_taylor_bar_nsni() {
-    check_with("Nsni", &[STABILISED_CFL], VC_NSNI, SMOOTH, 0.02);
+    check_with("Nsni", &[LONG_STEP_CFL], VC_NSNI, SMOOTH, 0.02);
 }
 
 /// VC-SNNI: the VC correction does not stabilise SNNI, and its face, like SNNI's, is not
@@ -260,7 +262,7 @@ fn coarse_taylor_bar_vc_snni() {
 
 #[test]
 fn coarse_taylor_bar_vc_nsni() {
-    check_with("VcNsni", &[STABILISED_CFL], VC_NSNI, SMOOTH, 0.02);
+    check_with("VcNsni", &[LONG_STEP_CFL], VC_NSNI, SMOOTH, 0.02);
 }
 
 /// End time of the bulk-viscosity run (s): the impact, where the viscosity does its work.
@@ -322,7 +324,7 @@ const COARSE_SNNI_PLANE: (f64, f64, f64) = (0.7289, 0.7401, 1.6521);
 /// target is that the two walls agree within 1 %, and here they do at 40 µs in height
 /// (measured −0.21 %), rim radius (the mean around the rim of the initial bottom layer,
 /// −0.80 %) and farthest node (+0.14 %). The wall's wave speed sets the step, so the wall
-/// runs at [`STABILISED_CFL`], the bar's own Courant number 0.4; at the scenario's 0.5 (1,999
+/// runs at [`LONG_STEP_CFL`], the bar's own Courant number 0.4; at the scenario's 0.5 (1,999
 /// steps against 1,249) the three were −0.12 %, −0.92 % and −0.11 % at 40 µs, and
 /// −0.01 %, −0.88 % and −0.03 % at 80 µs, the energy balance +0.12 % against +0.21 %.
 /// The bottom layer's x and y extents, set by the one or two rim nodes nearest the
@@ -337,7 +339,7 @@ const COARSE_SNNI_PLANE: (f64, f64, f64) = (0.7289, 0.7401, 1.6521);
 fn coarse_taylor_bar_kernel_contact_wall() {
     let scenario = coarse_scenario(
         "scenarios/taylor_bar_coarse_wall.ron",
-        &[STABILISED_CFL.to_string()],
+        &[LONG_STEP_CFL.to_string()],
     );
     let options = RunOptions {
         out_dir: None,
