@@ -178,10 +178,21 @@ fn real_main() -> anyhow::Result<()> {
                         }
                     }
                     println!(
-                        "  energy balance error {:.3} % of initial kinetic (wall took {:.1} %)",
+                        "  energy balance error {:.3} % of initial kinetic (wall took {:.1} %{})",
                         100.0 * s.energy.relative_error,
-                        100.0 * s.energy.wall_share
+                        100.0 * s.energy.wall_share,
+                        if s.energy.vc_correction_share == 0.0 {
+                            String::new()
+                        } else {
+                            format!(
+                                ", VC correction {:.3} %",
+                                100.0 * s.energy.vc_correction_share
+                            )
+                        }
                     );
+                    if let Some(warning) = s.energy.warning() {
+                        eprintln!("warning: {warning}");
+                    }
                     println!("  wrote {}", out.display());
                     if plot_after {
                         for png in plot(&out, mcap.as_deref())? {

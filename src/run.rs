@@ -95,6 +95,39 @@ pub struct EnergyBalance {
     pub vc_correction_share: f64,
 }
 
+/// The band within which the energy balance closes in the validation runs and the tests
+/// (README, "Validation"; `tests/taylor_bar.rs`, `tests/penetration.rs`), as a fraction of
+/// the initial kinetic energy. Every completed Taylor-bar, penetration and perforation run
+/// of the README closes within it, save two that spurious modes push out: DNI's full bar on
+/// the plane (+4.1 %) and SNNI's coarse bar at CFL 0.8 (+5.4 %). Outside it `slrkpm run`
+/// warns ([`EnergyBalance::warning`]).
+pub const ENERGY_BALANCE_BAND: f64 = 0.02;
+
+impl EnergyBalance {
+    /// What the balance leaves unexplained once the VC correction's work is counted:
+    /// `relative_error + vc_correction_share`, `relative_error` for the schemes without the
+    /// correction (its work is booked on its own, [`Energies::vc_correction`]).
+    pub fn unexplained(&self) -> f64 {
+        self.relative_error + self.vc_correction_share
+    }
+
+    /// The warning to give when [`Self::unexplained`] is outside [`ENERGY_BALANCE_BAND`]
+    /// (none if it is inside, or undefined because nothing moved at the start).
+    pub fn warning(&self) -> Option<String> {
+        let unexplained = self.unexplained();
+        (unexplained.abs() > ENERGY_BALANCE_BAND).then(|| {
+            format!(
+                "the energy balance is off by {:+.2} % of the initial kinetic energy, outside \
+                 the {} % that the validation runs close within: the step may be too long for \
+                 this integration (a smaller `cfl`), or spurious modes of an unstabilised one \
+                 (Dni, Snni, VcSnni) may be pumping energy (README, \"Validation\")",
+                100.0 * unexplained,
+                100.0 * ENERGY_BALANCE_BAND
+            )
+        })
+    }
+}
+
 /// Contents of `summary.json`.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct Summary {
@@ -479,5 +512,38 @@ fn penetration_summary(
             .iter()
             .map(|r| [r.time, r.projectile_velocity, r.penetration_depth])
             .collect(),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn balance(relative_error: f64, vc_correction_share: f64) -> EnergyBalance {
+        EnergyBalance {
+            initial_kinetic: 1.0,
+            last: Energies::default(),
+            relative_error,
+            wall_share: 0.0,
+            vc_correction_share,
+        }
+    }
+
+    /// The measured balances of the README: SNNI's coarse bar at CFL 0.8 (+5.4 %) warns,
+    /// the coarse VC-NSNI bar (+1.71 % with the VC correction's −1.48 %) and VC-NSNI's full
+    /// bar on the kernel-contact wall (−0.02 %, +0.12 %) do not; a VC run whose raw balance
+    /// is outside the band but whose correction accounts for it does not either, and a run
+    /// that started at rest (NaN) cannot.
+    #[test]
+    fn energy_warning_outside_the_band_only() {
+        let warning = balance(0.054, 0.0).warning().expect("+5.4 % warns");
+        assert!(warning.contains("+5.40 %"), "{warning}");
+        assert!(warning.contains("outside the 2 %"), "{warning}");
+        assert!(balance(-0.054, 0.0).warning().is_some());
+        assert_eq!(balance(0.0171, -0.0148).warning(), None);
+        assert_eq!(balance(-0.0002, 0.0012).warning(), None);
+        assert_eq!(balance(0.035, -0.03).warning(), None);
+        assert!(balance(0.01, 0.015).warning().is_some());
+        assert_eq!(balance(f64::NAN, 0.0).warning(), None);
     }
 }

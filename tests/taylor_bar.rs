@@ -194,7 +194,7 @@ fn check_with(
     assert!(s.simulated_time >= END_TIME * (1.0 - 1e-9));
     // The VC correction's own work is not a stored or dissipated energy; what remains once
     // it is accounted for must close like a conservative scheme's balance.
-    let unexplained = e.relative_error + e.vc_correction_share;
+    let unexplained = e.unexplained();
     assert!(
         unexplained.abs() < energy,
         "{integration}: energy balance off by {:.3} % ({:.3} % from the VC correction)",
