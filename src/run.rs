@@ -97,10 +97,10 @@ pub struct EnergyBalance {
 
 /// The band within which the energy balance closes in the validation runs and the tests
 /// (README, "Validation"; `tests/taylor_bar.rs`, `tests/penetration.rs`), as a fraction of
-/// the initial kinetic energy. Every completed Taylor-bar, penetration and perforation run
-/// of the README closes within it, save two that spurious modes push out: DNI's full bar on
-/// the plane (+4.1 %) and SNNI's coarse bar at CFL 0.8 (+5.4 %). Outside it `slrkpm run`
-/// warns ([`EnergyBalance::warning`]).
+/// the initial kinetic energy. Every Taylor-bar, penetration and perforation row of the
+/// README's validation tables that completes closes within it, save DNI's full bar on the
+/// plane (+4.1 %), which its spurious modes push out; so does SNNI's coarse bar at CFL 0.8
+/// (+5.4 %). Outside it `slrkpm run` warns ([`EnergyBalance::warning`]).
 pub const ENERGY_BALANCE_BAND: f64 = 0.02;
 
 impl EnergyBalance {
