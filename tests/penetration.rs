@@ -6,7 +6,7 @@
 
 use std::path::Path;
 
-use slrkpm::run::{run, PenetrationSummary, RunOptions, Summary};
+use slrkpm::run::{run, PenetrationSummary, RunOptions, Summary, ENERGY_BALANCE_BAND};
 use slrkpm::scenario::load;
 
 /// Run a scenario of `scenarios/` to its end, with no output files.
@@ -60,7 +60,7 @@ fn coarse_rigid_penetration_against_cavity_expansion() {
     assert!((depth / model - 1.0).abs() < 0.15, "{depth} vs {model}");
     assert_rod_only_slows(p);
     assert!(p.residual_velocity_m_s.abs() < 0.1 * p.striking_velocity_m_s);
-    assert!(s.energy.relative_error.abs() < 0.02);
+    assert!(s.energy.relative_error.abs() < ENERGY_BALANCE_BAND);
 }
 
 /// The coarse perforation scenario (`scenarios/perforation_coarse.ron`, 3,280 plate nodes):
@@ -110,5 +110,5 @@ fn coarse_rigid_perforation_leaves_with_a_steady_residual_velocity() {
         (residual / model - 1.0).abs() < 0.10,
         "{residual} vs {model}"
     );
-    assert!(s.energy.relative_error.abs() < 0.02);
+    assert!(s.energy.relative_error.abs() < ENERGY_BALANCE_BAND);
 }

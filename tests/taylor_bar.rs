@@ -96,7 +96,7 @@ use std::ops::Range;
 use std::path::Path;
 use std::sync::{Mutex, MutexGuard};
 
-use slrkpm::run::{run, RunOptions, RunResult};
+use slrkpm::run::{run, RunOptions, RunResult, ENERGY_BALANCE_BAND};
 use slrkpm::scenario::load;
 
 /// Full resolution on the rigid plane, `slrkpm run scenarios/taylor_bar_plane.ron --set
@@ -160,10 +160,10 @@ fn run_coarse(integration: &str, extra: &[&str]) -> RunResult {
 }
 
 /// Run `integration` on the coarse bar and hold it to the full-resolution `(radius, height)`
-/// in cm, a band of face roughness, and an energy-balance tolerance (fraction of the
-/// initial kinetic energy).
-fn check(integration: &str, (radius_cm, height_cm): (f64, f64), face: Range<f64>, energy: f64) {
-    check_with(integration, &[], (radius_cm, height_cm), face, energy);
+/// in cm, a band of face roughness, and the energy balance to [`ENERGY_BALANCE_BAND`] (2 %
+/// of the initial kinetic energy, the band `slrkpm run` warns outside).
+fn check(integration: &str, (radius_cm, height_cm): (f64, f64), face: Range<f64>) {
+    check_with(integration, &[], (radius_cm, height_cm), face);
 }
 
 /// [`check`] with further scenario overrides; returns the run.
@@ -172,7 +172,6 @@ fn check_with(
     extra: &[&str],
     (radius_cm, height_cm): (f64, f64),
     face: Range<f64>,
-    energy: f64,
 ) -> RunResult {
     let result = run_coarse(integration, extra);
     let s = &result.summary;
@@ -196,7 +195,7 @@ fn check_with(
     // it is accounted for must close like a conservative scheme's balance.
     let unexplained = e.unexplained();
     assert!(
-        unexplained.abs() < energy,
+        unexplained.abs() < ENERGY_BALANCE_BAND,
         "{integration}: energy balance off by {:.3} % ({:.3} % from the VC correction)",
         100.0 * e.relative_error,
         100.0 * e.vc_correction_share
@@ -225,27 +224,27 @@ fn check_with(
 
 #[test]
 fn coarse_taylor_bar_dni() {
-    check("Dni", DNI, ROUGH, 0.02);
+    check("Dni", DNI, ROUGH);
 }
 
 #[test]
 fn coarse_taylor_bar_snni() {
-    check("Snni", SNNI, ROUGH, 0.02);
+    check("Snni", SNNI, ROUGH);
 }
 
 #[test]
 fn coarse_taylor_bar_vc_msnni() {
-    check_with("VcMsnni", &[LONG_STEP_CFL], VC_MSNNI, SMOOTH, 0.02);
+    check_with("VcMsnni", &[LONG_STEP_CFL], VC_MSNNI, SMOOTH);
 }
 
 #[test]
 fn coarse_taylor_bar_msnni() {
-    check_with("Msnni", &[LONG_STEP_CFL], VC_MSNNI, SMOOTH, 0.02);
+    check_with("Msnni", &[LONG_STEP_CFL], VC_MSNNI, SMOOTH);
 }
 
 #[test]
 fn coarse_taylor_bar_nsni() {
-    check_with("Nsni", &[LONG_STEP_CFL], VC_NSNI, SMOOTH, 0.02);
+    check_with("Nsni", &[LONG_STEP_CFL], VC_NSNI, SMOOTH);
 }
 
 /// VC-SNNI: the VC correction does not stabilise SNNI, and its face, like SNNI's, is not
@@ -257,12 +256,12 @@ fn coarse_taylor_bar_nsni() {
 /// −0.02 % from 40 to 80 µs (1.6523 / 0.7113 cm at 80 µs).
 #[test]
 fn coarse_taylor_bar_vc_snni() {
-    check("VcSnni", SNNI, NOT_SMOOTH, 0.02);
+    check("VcSnni", SNNI, NOT_SMOOTH);
 }
 
 #[test]
 fn coarse_taylor_bar_vc_nsni() {
-    check_with("VcNsni", &[LONG_STEP_CFL], VC_NSNI, SMOOTH, 0.02);
+    check_with("VcNsni", &[LONG_STEP_CFL], VC_NSNI, SMOOTH);
 }
 
 /// End time of the bulk-viscosity run (s): the impact, where the viscosity does its work.
@@ -311,7 +310,7 @@ fn coarse_taylor_bar_snni_with_bulk_viscosity() {
     assert!(s.simulated_time >= VISCOUS_END_TIME * (1.0 - 1e-9));
     assert!(s.simulated_time < END_TIME);
     assert!(e.last.viscous > 0.01 * e.initial_kinetic, "{:?}", e.last);
-    assert!(e.relative_error.abs() < 0.02, "{:?}", e);
+    assert!(e.relative_error.abs() < ENERGY_BALANCE_BAND, "{:?}", e);
 }
 
 /// The coarse SNNI bar on the kinematic rigid plane (`coarse_taylor_bar_snni`) at
@@ -375,7 +374,7 @@ fn coarse_taylor_bar_kernel_contact_wall() {
     assert!((bar.radius_max_cm / COARSE_SNNI_PLANE.1 - 1.0).abs() < 0.01);
     assert!((bar.height_cm / SNNI_WALL.1 - 1.0).abs() < 0.01);
     assert!((bar.radius_rim_cm / SNNI_WALL.0 - 1.0).abs() < 0.06);
-    assert!(e.relative_error.abs() < 0.02);
+    assert!(e.relative_error.abs() < ENERGY_BALANCE_BAND);
     assert_eq!(e.last.wall, 0.0);
     assert!(e.last.kinetic < 0.02 * e.initial_kinetic);
 }
