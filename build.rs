@@ -1,5 +1,6 @@
 //! Records the git commit the program is built from (`SLRKPM_COMMIT`, "unknown" outside a
-//! git checkout), so that every `summary.json` names the code that wrote it.
+//! git checkout, with `-dirty` when the sources differ from it), so that every
+//! `summary.json` names the code that wrote it.
 
 use std::process::Command;
 
@@ -13,8 +14,35 @@ fn main() {
         .map(|s| s.trim().to_string())
         .filter(|s| !s.is_empty())
         .unwrap_or_else(|| "unknown".to_string());
+    // A build from a tree whose sources differ from the commit says so.
+    let dirty = Command::new("git")
+        .args([
+            "diff",
+            "--quiet",
+            "HEAD",
+            "--",
+            "src",
+            "Cargo.toml",
+            "Cargo.lock",
+            "build.rs",
+        ])
+        .status()
+        .is_ok_and(|status| status.code() == Some(1));
+    let commit = if dirty && commit != "unknown" {
+        format!("{commit}-dirty")
+    } else {
+        commit
+    };
     println!("cargo:rustc-env=SLRKPM_COMMIT={commit}");
-    for path in [".git/HEAD", ".git/refs/heads", ".git/packed-refs"] {
+    for path in [
+        ".git/HEAD",
+        ".git/refs/heads",
+        ".git/packed-refs",
+        ".git/index",
+        "src",
+        "Cargo.toml",
+        "Cargo.lock",
+    ] {
         println!("cargo:rerun-if-changed={path}");
     }
 }

@@ -95,21 +95,24 @@ fn contact(c: &mut Criterion) {
         // The contact stage with a fresh candidate search (k-d tree), as at a step whose
         // nodes have used up the skin, and with the candidates of the last step reused, as
         // at the other steps (here they stay valid, so no new search).
-        let fresh = KernelContact::new(&sim.bodies, |a, b| scenario.friction_coefficient(a, b));
+        let fresh = KernelContact::new(
+            &sim.bodies,
+            |a, b| scenario.friction_coefficient(a, b),
+            scenario.contact,
+        );
         group.bench_function(BenchmarkId::new("contact_search", label), |b| {
             b.iter_batched(
-                || fresh.clone(),
-                |mut contact| {
-                    contact.update(&sim.particles, &sim.bodies, &sim.rigid.rotation, sim.dt)
+                || {
+                    let mut s = sim.clone();
+                    s.contact = fresh.clone();
+                    s
                 },
+                |mut s| s.update_contact(),
                 BatchSize::LargeInput,
             )
         });
         group.bench_function(BenchmarkId::new("contact", label), |b| {
-            b.iter(|| {
-                sim.contact
-                    .update(&sim.particles, &sim.bodies, &sim.rigid.rotation, sim.dt)
-            })
+            b.iter(|| sim.update_contact())
         });
         group.bench_function(BenchmarkId::new("step", label), |b| {
             b.iter_batched(

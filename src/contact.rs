@@ -38,7 +38,9 @@
 //!    isotropic `-p 1` would not do: its in-plane part pushes the rim of a footprint outward
 //!    where `p` falls off, a radial traction that a frictionless wall must not exert, and it
 //!    widens the Taylor bar's foot on the kernel-contact wall beyond the kinematic plane's;
-//!    README, "The wall".) The layer has the moduli `K`, `G` of `I`'s body. The pressure
+//!    README, "The wall".) The layer has the moduli `K`, `G` of `I`'s body, and at a node of
+//!    a rigid body (which has no moduli of its own that mean anything) those of the
+//!    deformable body it touches times [`ContactSettings::rigid_layer_stiffness`]. The pressure
 //!    follows the penetration measured by the kernel overlap
 //!    `psi_I = sum_{J in other bodies} V_J phi_a(x_I - x_J) / int phi_a dV` (`a` the radius
 //!    of `I`'s kernel), the fraction of `I`'s normalised kernel that other bodies fill:
@@ -68,12 +70,33 @@
 //!    `f_IJ . r_IJ = V_I V_J phi'_IJ / (a_IJ |r_IJ|) r_IJ . (sigma^c_I + sigma^c_J) r_IJ > 0`
 //!    (`phi' < 0`): every pair pushes its nodes apart, none pulls.
 //!
-//! A node with no contact neighbour has no contact stress. Rigid bodies take part with the
-//! elastic moduli of their material for the layer, and two rigid bodies do not interact.
+//! A node with no contact neighbour has no contact stress, and two rigid bodies do not
+//! interact.
+//!
+//! 7. **Stiffness of the layer** for the stable step ([`KernelContact::frequency_squared`])
+//!    and the stability analysis ([`KernelContact::linearised_force`]). About the current
+//!    state, with the normals, the compressive pairs of step 6 and each node's stick or slip
+//!    frozen, a displacement `u` of the deformable nodes changes their volumes by
+//!    `d V_K = V_K theta_K` (`theta_K = tr grad u` at `K`, the body's own gradient; the
+//!    volume update of the stress stage), the overlap by
+//!    `d psi_I = sum_J [V_J grad phi_a(x_I - x_J) . (u_I - u_J) + phi_a(x_I - x_J) d V_J]
+//!    / int phi_a dV`, the pressure by `K d psi_I` where `p > 0`, the traction by
+//!    `2G (d^c n)_t` where the node sticks (`d^c = sym sum_J V_J (u_J - u_I) (x) grad_I W_IJ`,
+//!    the rate form of step 4 over one step), and the pair force by
+//!    `d f_IJ = V_I V_J [(d sigma^c_I + d sigma^c_J) grad W_IJ + (sigma^c_I + sigma^c_J)
+//!    grad grad W_IJ (u_I - u_J)] + f_IJ (theta_I + theta_J)`. The volume term matters: at a
+//!    rigid node the overlap counts the deformable body's volume, so its pressure follows
+//!    that body's dilatation with a modulus of about `K psi`. That is a stiffness `K^c` with
+//!    `d f = -K^c u`; by
+//!    Gershgorin's theorem every eigenvalue of `M^-1 K^c` lies within
+//!    `max_I sum_K |K^c_IK| / m_I`, and the row sums are bounded from the moduli and the sums
+//!    of `|grad W|` along the rows (a rigid node's displacement is zero: a rigid body's
+//!    motion as a whole, with the body's mass, is far slower).
 
 use glam::{DMat3, DQuat, DVec3};
 use kiddo::{ImmutableKdTree, SquaredEuclidean};
 use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
 
 use crate::geometry;
 use crate::geometry::Shape;
@@ -83,6 +106,44 @@ use crate::particles::{Body, Particles};
 
 /// Rows of candidates handled by one parallel task.
 const ROWS_PER_TASK: usize = 256;
+
+/// The scenario's `contact` section: settings of kernel contact.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ContactSettings {
+    /// The moduli of the contact layer at a rigid body's node, as a multiple of the bulk and
+    /// shear moduli of the deformable body it touches (> 0). The default, 4, puts the
+    /// Taylor bar's foot on the kernel-contact wall within 1 % of the kinematic plane
+    /// (docs/decisions.md, "the Taylor bar's wall at four times the bar's moduli"); with 1
+    /// the wall's side of the layer is as compliant as the bar and the foot spreads 1.4 %
+    /// wider.
+    #[serde(default = "default_rigid_layer_stiffness")]
+    pub rigid_layer_stiffness: f64,
+}
+
+/// [`ContactSettings::rigid_layer_stiffness`]'s default.
+fn default_rigid_layer_stiffness() -> f64 {
+    4.0
+}
+
+impl Default for ContactSettings {
+    fn default() -> Self {
+        Self {
+            rigid_layer_stiffness: default_rigid_layer_stiffness(),
+        }
+    }
+}
+
+/// The tangent of a node's contact layer in the current state (module docs, step 7): the
+/// pressure's modulus while the layer is in compression and the traction's `2G` while it
+/// sticks, zero otherwise.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+struct LayerTangent {
+    /// `K` if `p > 0`, else 0 (Pa).
+    bulk: f64,
+    /// `2G` if the node sticks (`|tau| < mu p`), else 0 (Pa).
+    shear: f64,
+}
 
 /// The state of kernel contact: contact rows, normals, contact stresses and forces.
 #[derive(Clone, Debug, Default)]
@@ -111,6 +172,20 @@ pub struct KernelContact {
     pub partner: Vec<u32>,
     /// `psi*` of each pair of bodies, [`touching_overlap`], `touching[a * bodies + b]`.
     touching: Vec<f64>,
+    /// [`ContactSettings::rigid_layer_stiffness`].
+    rigid_layer_stiffness: f64,
+    /// Sum over the deformable nodes of the norms of the coefficients of `d psi_I` (module
+    /// docs, step 7; 1/m), zero out of contact.
+    overlap_slope: Vec<f64>,
+    /// Each contact node's layer tangent.
+    tangent: Vec<LayerTangent>,
+    /// Sum over the deformable nodes of the norms of the coefficients of `(d^c n)_t` (1/m).
+    traction_slope: Vec<f64>,
+    /// Gershgorin bound of `omega^2` of the layer at each node (module docs, step 7; 1/s^2).
+    frequency_squared: Vec<f64>,
+    /// The dilatation slopes of [`Self::update`] at the candidates (zero elsewhere), kept
+    /// during an update only.
+    dilatation_slope: Vec<f64>,
     /// Candidate nodes and rows of the search, kept with a skin.
     candidates: ContactCandidates,
 }
@@ -292,8 +367,13 @@ impl KernelContact {
         self.candidates.searches
     }
 
-    /// Contact between `bodies` with the Coulomb coefficient `friction(a, b)` of each pair.
-    pub fn new(bodies: &[Body], friction: impl Fn(usize, usize) -> f64) -> Self {
+    /// Contact between `bodies` with the Coulomb coefficient `friction(a, b)` of each pair
+    /// and the `settings` of the scenario.
+    pub fn new(
+        bodies: &[Body],
+        friction: impl Fn(usize, usize) -> f64,
+        settings: ContactSettings,
+    ) -> Self {
         let n = bodies.len();
         Self {
             friction: (0..n * n).map(|k| friction(k / n, k % n)).collect(),
@@ -308,8 +388,29 @@ impl KernelContact {
                     touching_overlap(&a.kernel, inverse, a.spacing, b.spacing)
                 })
                 .collect(),
+            rigid_layer_stiffness: settings.rigid_layer_stiffness,
             ..Self::default()
         }
+    }
+
+    /// The layer's moduli `(K, G)` at a node of body `a` whose contact partner is body `b`
+    /// (module docs, step 4).
+    fn layer_moduli(&self, bodies: &[Body], a: usize, b: usize) -> (f64, f64) {
+        let (material, scale) = if bodies[a].rigid() {
+            (&bodies[b].material, self.rigid_layer_stiffness)
+        } else {
+            (&bodies[a].material, 1.0)
+        };
+        (
+            scale * material.bulk_modulus(),
+            scale * material.shear_modulus(),
+        )
+    }
+
+    /// The Gershgorin bound of `omega^2` of the contact layer's stiffness at node `i`
+    /// against its mass (module docs, step 7; 1/s^2), zero out of contact.
+    pub fn frequency_squared(&self, i: usize) -> f64 {
+        self.frequency_squared.get(i).copied().unwrap_or(0.0)
     }
 
     /// Coulomb coefficient of bodies `a` and `b`.
@@ -332,12 +433,24 @@ impl KernelContact {
     /// configuration (`rotation[b]` the rotation of rigid body `b` from the scenario's
     /// pose), the contact stresses from the velocities `particles.velocity`, and the contact
     /// forces ([`Self::force`]).
-    pub fn update(&mut self, particles: &Particles, bodies: &[Body], rotation: &[DQuat], dt: f64) {
+    ///
+    /// `dilatation_slope(K)` is the sum of the norms of the coefficients of `theta_K` in the
+    /// displacements (`sum_L |grad Psi_L(x_K)|` for the body's own gradient, 0 at a rigid
+    /// node), for the bound of step 7.
+    pub fn update(
+        &mut self,
+        particles: &Particles,
+        bodies: &[Body],
+        rotation: &[DQuat],
+        dt: f64,
+        dilatation_slope: &(dyn Fn(usize) -> f64 + Sync),
+    ) {
         let n = particles.len();
-        self.search(particles, bodies, rotation);
+        self.search(particles, bodies, rotation, dilatation_slope);
         self.stress.resize(n, DMat3::ZERO);
         self.update_stress(particles, bodies, dt);
-        self.forces(particles);
+        self.forces(particles, bodies);
+        self.dilatation_slope.clear();
     }
 
     /// Contact rows and level-set normals. The candidates ([`ContactCandidates`]) include
@@ -345,7 +458,13 @@ impl KernelContact {
     /// bounding box (so that every node within a kernel radius of a contact node is a
     /// candidate too); their candidate rows give, for each, its contact neighbours and the
     /// nodes of the level-set sums.
-    fn search(&mut self, particles: &Particles, bodies: &[Body], rotation: &[DQuat]) {
+    fn search(
+        &mut self,
+        particles: &Particles,
+        bodies: &[Body],
+        rotation: &[DQuat],
+        dilatation_slope: &(dyn Fn(usize) -> f64 + Sync),
+    ) {
         let n = particles.len();
         let poses: Vec<Option<RigidPose>> = bodies
             .iter()
@@ -359,17 +478,32 @@ impl KernelContact {
             .fold(0.0f64, f64::max);
         let interacts = |a: usize, b: usize| a != b && !(bodies[a].rigid() && bodies[b].rigid());
         self.candidates.update(particles, bodies, r_max, &interacts);
+        let mut slopes = std::mem::take(&mut self.dilatation_slope);
+        slopes.clear();
+        slopes.resize(n, 0.0);
+        let values: Vec<(u32, f64)> = self
+            .candidates
+            .nodes
+            .par_iter()
+            .map(|&k| (k, dilatation_slope(k as usize)))
+            .collect();
+        for (k, value) in values {
+            slopes[k as usize] = value;
+        }
+        self.dilatation_slope = slopes;
         self.normal.clear();
         self.normal.resize(n, DVec3::ZERO);
         self.overlap.clear();
         self.overlap.resize(n, 0.0);
+        self.overlap_slope.clear();
+        self.overlap_slope.resize(n, 0.0);
         self.partner.clear();
         self.partner.extend_from_slice(&particles.body);
         let this = &*self;
         let candidates = &this.candidates;
         type Chunk = (
             Vec<(usize, Vec<u32>, Vec<u32>)>,
-            Vec<(usize, DVec3, f64, u32)>,
+            Vec<(usize, DVec3, f64, f64, u32)>,
         );
         let chunks: Vec<Chunk> = candidates
             .nodes
@@ -383,6 +517,7 @@ impl KernelContact {
                     let own = &bodies[a].kernel;
                     let own_norm = this.pair(a, a).1;
                     let mut overlap = 0.0;
+                    let (mut overlap_gradient, mut overlap_free) = (DVec3::ZERO, 0.0);
                     let (mut w_sum, mut w_own) = (0.0, 0.0);
                     let (mut g_sum, mut g_own) = (DVec3::ZERO, DVec3::ZERO);
                     let mut row = Vec::new();
@@ -401,7 +536,13 @@ impl KernelContact {
                                 w_own += w;
                                 g_own += g;
                             } else {
-                                overlap += particles.volume[j] * w * own_norm;
+                                let vj = particles.volume[j] * own_norm;
+                                overlap += vj * w;
+                                overlap_gradient += vj * g;
+                                if !bodies[b].rigid() {
+                                    overlap_free +=
+                                        vj * (g.length() + w * this.dilatation_slope[j]);
+                                }
                             }
                         }
                         if interacts(a, b) && d < this.pair(a, b).0.radius {
@@ -430,7 +571,12 @@ impl KernelContact {
                             .try_normalize()
                             .unwrap_or_else(|| nearest.1.normalize())
                     };
-                    normals.push((i, normal, overlap, nearest.2 as u32));
+                    let slope = if bodies[a].rigid() {
+                        overlap_free
+                    } else {
+                        overlap_gradient.length() + overlap_free
+                    };
+                    normals.push((i, normal, overlap, slope, nearest.2 as u32));
                     out.push((i, vec![row.len() as u32], row));
                 }
                 (out, normals)
@@ -438,10 +584,11 @@ impl KernelContact {
             .collect();
         let mut rows = Vec::new();
         for (out, normals) in chunks {
-            for (i, normal, overlap, partner) in normals {
+            for (i, normal, overlap, slope, partner) in normals {
                 self.normal[i] = normal;
                 self.partner[i] = partner;
                 self.overlap[i] = overlap;
+                self.overlap_slope[i] = slope;
             }
             rows.extend(out);
         }
@@ -449,13 +596,167 @@ impl KernelContact {
     }
 
     /// Steps 3–5 of the module docs: the contact strain rate, the trial contact stress and
-    /// the friction-like return map, node by node.
+    /// the friction-like return map, node by node; with each node's layer tangent and
+    /// traction slope for step 7.
     fn update_stress(&mut self, particles: &Particles, bodies: &[Body], dt: f64) {
         let (rows, normals) = (&self.rows, &self.normal);
         let x = &particles.position;
         let v = &particles.velocity;
         let this = &*self;
-        let stress: Vec<DMat3> = (0..particles.len())
+        let states: Vec<(DMat3, LayerTangent, f64)> = (0..particles.len())
+            .into_par_iter()
+            .map(|i| {
+                let row = rows.row(i);
+                if row.is_empty() {
+                    return (DMat3::ZERO, LayerTangent::default(), 0.0);
+                }
+                let a = particles.body[i] as usize;
+                let mut l = DMat3::ZERO;
+                let (mut g_sum, mut g_free) = (DVec3::ZERO, 0.0);
+                for &j in row {
+                    let j = j as usize;
+                    let b = particles.body[j] as usize;
+                    let r = x[i] - x[j];
+                    let (kernel, norm) = this.pair(a, b);
+                    let grad = kernel.gradient(r) * norm;
+                    l += outer(particles.volume[j] * (v[j] - v[i]), grad);
+                    let g = particles.volume[j] * grad;
+                    g_sum += g;
+                    if !bodies[b].rigid() {
+                        g_free += g.length();
+                    }
+                }
+                let traction_slope = if bodies[a].rigid() {
+                    g_free
+                } else {
+                    g_sum.length() + g_free
+                };
+                let d = 0.5 * (l + l.transpose());
+                let n = normals[i];
+                let old = this.stress[i];
+                let b = this.partner[i] as usize;
+                let (bulk, shear) = this.layer_moduli(bodies, a, b);
+                let p = bulk * (this.overlap[i] - this.touching[a * this.bodies + b]);
+                let t_old = old * n;
+                let dn = d * n;
+                let tau = (t_old - t_old.dot(n) * n) + dt * 2.0 * shear * (dn - dn.dot(n) * n);
+                let mu = this.friction(a, b);
+                let tangent = LayerTangent {
+                    bulk: if p > 0.0 { bulk } else { 0.0 },
+                    shear: if p > 0.0 && tau.length() < mu * p {
+                        2.0 * shear
+                    } else {
+                        0.0
+                    },
+                };
+                (friction_return(p, tau, n, mu), tangent, traction_slope)
+            })
+            .collect();
+        self.stress.clear();
+        self.tangent.clear();
+        self.traction_slope.clear();
+        for (stress, tangent, slope) in states {
+            self.stress.push(stress);
+            self.tangent.push(tangent);
+            self.traction_slope.push(slope);
+        }
+    }
+
+    /// Step 6 of the module docs: the pair forces of the compressive pairs, gathered row by
+    /// row (each pair is evaluated from both of its rows with the same operands, so the two
+    /// forces are exact negatives); with the bound of step 7 on each node's `omega^2`.
+    fn forces(&mut self, particles: &Particles, bodies: &[Body]) {
+        let (pair, n_bodies) = (&self.pair, self.bodies);
+        let rows = &self.rows;
+        let x = &particles.position;
+        let (stress, normal) = (&self.stress, &self.normal);
+        let (tangent, overlap_slope, traction_slope) =
+            (&self.tangent, &self.overlap_slope, &self.traction_slope);
+        let dilatation = &self.dilatation_slope;
+        // The rate at which node `j`'s layer stress changes with the displacements, per unit
+        // of `|n_j . grad W|` (normal part) and of `|grad W|` (traction part).
+        let slope = |j: usize| {
+            (
+                tangent[j].bulk * overlap_slope[j],
+                tangent[j].shear * traction_slope[j],
+            )
+        };
+        self.pair_force.clear();
+        self.pair_force.resize(rows.pairs(), DVec3::ZERO);
+        let pair_rows = crate::neighbours::split_rows_mut(&mut self.pair_force, &rows.offsets);
+        let (force, frequency): (Vec<DVec3>, Vec<f64>) = pair_rows
+            .into_par_iter()
+            .enumerate()
+            .map(|(i, forces)| {
+                let a = particles.body[i] as usize;
+                let mut total = DVec3::ZERO;
+                let (mut g_sum, mut neighbours_rate) = (DVec3::ZERO, 0.0);
+                let (mut geometric, mut volumetric) = (0.0, 0.0);
+                for (&j, f) in rows.row(i).iter().zip(forces.iter_mut()) {
+                    let j = j as usize;
+                    let b = particles.body[j] as usize;
+                    let (kernel, norm) = pair[a * n_bodies + b];
+                    let r = x[i] - x[j];
+                    let sigma = stress[i] + stress[j];
+                    if r.dot(sigma * r) < 0.0 {
+                        let vv = particles.volume[i] * particles.volume[j] * norm;
+                        let grad = kernel.gradient(r);
+                        *f = vv * (sigma * grad);
+                        total += *f;
+                        let g = (particles.volume[j] * norm) * grad;
+                        g_sum += g;
+                        let (bulk, shear) = slope(j);
+                        neighbours_rate += bulk * normal[j].dot(g).abs() + shear * g.length();
+                        let theta_j = if bodies[b].rigid() {
+                            0.0
+                        } else {
+                            dilatation[j]
+                        };
+                        volumetric += f.length() * (dilatation[i] + theta_j);
+                        let free = if bodies[b].rigid() { 1.0 } else { 2.0 };
+                        geometric += free
+                            * (layer_stress_bound(stress[i], normal[i])
+                                + layer_stress_bound(stress[j], normal[j]))
+                            * particles.volume[j]
+                            * norm
+                            * kernel.hessian_bound(r);
+                    }
+                }
+                if bodies[a].rigid() || rows.row(i).is_empty() {
+                    return (total, 0.0);
+                }
+                let (bulk, shear) = slope(i);
+                let own_rate = bulk * normal[i].dot(g_sum).abs() + shear * g_sum.length();
+                let row_sum =
+                    particles.volume[i] * (own_rate + neighbours_rate + geometric) + volumetric;
+                (total, row_sum / particles.mass[i])
+            })
+            .unzip();
+        self.force = force;
+        self.frequency_squared = frequency;
+    }
+
+    /// The contact force `d f = -K^c u` of a displacement `u` of the nodes (zero at rigid
+    /// nodes) about the current state: the linearisation of module docs, step 7, with the
+    /// normals, the compressive pairs and each node's stick or slip of the last
+    /// [`Self::update`] frozen.
+    ///
+    /// `theta` is the dilatation `tr grad u` at each node (zero at rigid nodes).
+    pub fn linearised_force(
+        &self,
+        particles: &Particles,
+        bodies: &[Body],
+        u: &[DVec3],
+        theta: &[f64],
+    ) -> Vec<DVec3> {
+        if self.rows.pairs() == 0 {
+            return vec![DVec3::ZERO; particles.len()];
+        }
+        let x = &particles.position;
+        let candidates = &self.candidates;
+        let rows = &self.rows;
+        // The layer stress's change at each contact node.
+        let d_stress: Vec<DMat3> = (0..particles.len())
             .into_par_iter()
             .map(|i| {
                 let row = rows.row(i);
@@ -463,61 +764,73 @@ impl KernelContact {
                     return DMat3::ZERO;
                 }
                 let a = particles.body[i] as usize;
-                let mut l = DMat3::ZERO;
-                for &j in row {
-                    let j = j as usize;
-                    let b = particles.body[j] as usize;
-                    let r = x[i] - x[j];
-                    let (kernel, norm) = this.pair(a, b);
-                    let g = kernel.gradient(r) * norm;
-                    l += outer(particles.volume[j] * (v[j] - v[i]), g);
+                let tangent = self.tangent[i];
+                let n = self.normal[i];
+                let mut d_sigma = DMat3::ZERO;
+                if tangent.bulk > 0.0 {
+                    let own = &bodies[a].kernel;
+                    let own_norm = self.pair(a, a).1;
+                    let mut d_psi = 0.0;
+                    for &j in candidates.rows.row(i) {
+                        let j = j as usize;
+                        let r = x[i] - x[j];
+                        if particles.body[j] as usize != a && r.length() < own.radius {
+                            let (w, g) = own.value_and_gradient(r);
+                            d_psi += particles.volume[j]
+                                * own_norm
+                                * (g.dot(u[i] - u[j]) + w * theta[j]);
+                        }
+                    }
+                    d_sigma -= tangent.bulk * d_psi * outer(n, n);
                 }
-                let d = 0.5 * (l + l.transpose());
-                let m = &bodies[a].material;
-                let n = normals[i];
-                let old = this.stress[i];
-                let b = this.partner[i] as usize;
-                let p = m.bulk_modulus() * (this.overlap[i] - this.touching[a * this.bodies + b]);
-                let t_old = old * n;
-                let dn = d * n;
-                let tau = (t_old - t_old.dot(n) * n)
-                    + dt * 2.0 * m.shear_modulus() * (dn - dn.dot(n) * n);
-                friction_return(p, tau, n, this.friction(a, b))
+                if tangent.shear > 0.0 {
+                    let mut l = DMat3::ZERO;
+                    for &j in row {
+                        let j = j as usize;
+                        let (kernel, norm) = self.pair(a, particles.body[j] as usize);
+                        l += outer(
+                            particles.volume[j] * (u[j] - u[i]),
+                            kernel.gradient(x[i] - x[j]) * norm,
+                        );
+                    }
+                    let dn = 0.5 * (l + l.transpose()) * n;
+                    let d_tau = tangent.shear * (dn - dn.dot(n) * n);
+                    d_sigma += outer(n, d_tau) + outer(d_tau, n);
+                }
+                d_sigma
             })
             .collect();
-        self.stress = stress;
-    }
-
-    /// Step 6 of the module docs: the pair forces of the compressive pairs, gathered row by
-    /// row (each pair is evaluated from both of its rows with the same operands, so the two
-    /// forces are exact negatives).
-    fn forces(&mut self, particles: &Particles) {
-        let (pair, bodies) = (&self.pair, self.bodies);
-        let rows = &self.rows;
-        let x = &particles.position;
-        let stress = &self.stress;
-        self.pair_force.clear();
-        self.pair_force.resize(rows.pairs(), DVec3::ZERO);
-        let pair_rows = crate::neighbours::split_rows_mut(&mut self.pair_force, &rows.offsets);
-        self.force.clear();
-        self.force
-            .par_extend(pair_rows.into_par_iter().enumerate().map(|(i, forces)| {
+        (0..particles.len())
+            .into_par_iter()
+            .map(|i| {
                 let a = particles.body[i] as usize;
                 let mut total = DVec3::ZERO;
-                for (&j, f) in rows.row(i).iter().zip(forces.iter_mut()) {
+                for &j in rows.row(i) {
                     let j = j as usize;
-                    let (kernel, norm) = pair[a * bodies + particles.body[j] as usize];
+                    let (kernel, norm) = self.pair(a, particles.body[j] as usize);
                     let r = x[i] - x[j];
-                    let sigma = stress[i] + stress[j];
+                    let sigma = self.stress[i] + self.stress[j];
                     if r.dot(sigma * r) < 0.0 {
                         let vv = particles.volume[i] * particles.volume[j] * norm;
-                        *f = vv * (sigma * kernel.gradient(r));
-                        total += *f;
+                        let grad = kernel.gradient(r);
+                        total += vv
+                            * ((d_stress[i] + d_stress[j]) * grad
+                                + sigma * (kernel.hessian(r) * (u[i] - u[j]))
+                                + (theta[i] + theta[j]) * (sigma * grad));
                     }
                 }
                 total
-            }));
+            })
+            .collect()
     }
+}
+
+/// An upper bound of the operator norm of the layer stress `sigma = -p n (x) n + n (x) tau +
+/// tau (x) n` of normal `n`: `p + |tau|`.
+fn layer_stress_bound(sigma: DMat3, n: DVec3) -> f64 {
+    let t = sigma * n;
+    let normal = t.dot(n);
+    normal.abs() + (t - normal * n).length()
 }
 
 /// `a (x) b`, the matrix `a b^T`.
@@ -613,14 +926,15 @@ mod tests {
         let scenario = crate::scenario::parse_str(text, "skin", &[]).unwrap();
         let mut sim = crate::solver::Simulation::new(&scenario);
         let friction = |a, b| scenario.friction_coefficient(a, b);
-        let mut kept = KernelContact::new(&sim.bodies, friction);
+        let settings = scenario.contact;
+        let mut kept = KernelContact::new(&sim.bodies, friction, settings);
         let steps = 200;
         let mut pairs = 0;
         for _ in 0..steps {
             sim.step().unwrap();
-            kept.search(&sim.particles, &sim.bodies, &sim.rigid.rotation);
-            let mut fresh = KernelContact::new(&sim.bodies, friction);
-            fresh.search(&sim.particles, &sim.bodies, &sim.rigid.rotation);
+            kept.search(&sim.particles, &sim.bodies, &sim.rigid.rotation, &|_| 1.0);
+            let mut fresh = KernelContact::new(&sim.bodies, friction, settings);
+            fresh.search(&sim.particles, &sim.bodies, &sim.rigid.rotation, &|_| 1.0);
             let step = sim.step;
             assert!(kept.rows == fresh.rows, "step {step}: contact rows differ");
             assert!(kept.normal == fresh.normal, "step {step}: normals differ");
@@ -631,6 +945,10 @@ mod tests {
             assert!(
                 kept.partner == fresh.partner,
                 "step {step}: partners differ"
+            );
+            assert!(
+                kept.overlap_slope == fresh.overlap_slope,
+                "step {step}: overlap slopes differ"
             );
             pairs += kept.pairs();
         }

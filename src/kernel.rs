@@ -5,7 +5,7 @@
 //! `phi(0) = 1`. The constant factor is irrelevant to the RK shape functions (it cancels
 //! against the moment matrix inverse) and keeps the moment matrix entries of order one.
 
-use glam::DVec3;
+use glam::{DMat3, DVec3};
 use serde::{Deserialize, Serialize};
 
 /// Kernel function (window) of the RK approximation.
@@ -103,6 +103,51 @@ impl Kernel {
         (w, r * (dw / (self.radius * d)))
     }
 
+    /// Second derivative `d^2 w / dz^2` of the normalised profile at `z >= 0`, from the
+    /// same truncated powers as [`Self::profile`].
+    #[inline]
+    pub fn profile_curvature(kind: KernelKind, z: f64) -> f64 {
+        match kind {
+            KernelKind::CubicBSpline => 12.0 * (1.0 - z).max(0.0) - 48.0 * (0.5 - z).max(0.0),
+            KernelKind::QuarticBSpline => {
+                const SCALE: f64 = 1.0 / 14.375;
+                let q = 2.5 * z;
+                let t2 = (2.5 - q).max(0.0);
+                let t1 = (1.5 - q).max(0.0);
+                let t0 = (0.5 - q).max(0.0);
+                SCALE * 2.5 * 2.5 * 12.0 * (t2 * t2 - 5.0 * t1 * t1 + 10.0 * t0 * t0)
+            }
+        }
+    }
+
+    /// Hessian `grad grad phi` for the separation `r = x - x_I`: for the radial profile,
+    /// `w'' / a^2` along `r` and `w' / (a |r|)` across it. At `r = 0` both are `w''(0) / a^2`.
+    pub fn hessian(&self, r: DVec3) -> DMat3 {
+        let a = self.radius;
+        let d = r.length();
+        let z = d / a;
+        let along = Self::profile_curvature(self.kind, z) / (a * a);
+        if d == 0.0 {
+            return DMat3::from_diagonal(DVec3::splat(along));
+        }
+        let across = Self::profile(self.kind, z).1 / (a * d);
+        let e = r / d;
+        DMat3::from_diagonal(DVec3::splat(across))
+            + DMat3::from_cols(e * e.x, e * e.y, e * e.z) * (along - across)
+    }
+
+    /// The largest magnitude of an eigenvalue of [`Self::hessian`] at the separation `r`.
+    pub fn hessian_bound(&self, r: DVec3) -> f64 {
+        let a = self.radius;
+        let d = r.length();
+        let z = d / a;
+        let along = (Self::profile_curvature(self.kind, z) / (a * a)).abs();
+        if d == 0.0 {
+            return along;
+        }
+        along.max((Self::profile(self.kind, z).1 / (a * d)).abs())
+    }
+
     /// Kernel value only, for the separation `r = x - x_I`.
     #[inline]
     pub fn value(&self, r: DVec3) -> f64 {
@@ -152,6 +197,28 @@ mod tests {
                     (fd - Kernel::profile(kind, z).1).abs() < 1e-7,
                     "{kind:?} z={z}"
                 );
+            }
+        }
+    }
+
+    /// The Hessian matches a central finite difference of the analytic gradient.
+    #[test]
+    fn hessian_matches_finite_difference() {
+        for kind in [KernelKind::CubicBSpline, KernelKind::QuarticBSpline] {
+            let kernel = Kernel::new(kind, 1.3);
+            for i in 1..60 {
+                let t = i as f64;
+                let r =
+                    1.3 * (i as f64 / 61.0) * DVec3::new(t.sin(), (1.7 * t).cos(), 0.6).normalize();
+                let h = 1e-6;
+                let hess = kernel.hessian(r);
+                for k in 0..3 {
+                    let e = DVec3::AXES[k] * h;
+                    let fd = (kernel.gradient(r + e) - kernel.gradient(r - e)) / (2.0 * h);
+                    assert!((fd - hess.col(k)).length() < 1e-6, "{kind:?} {r} {k}");
+                }
+                let bound = kernel.hessian_bound(r);
+                assert!(hess.col(0).length() <= bound * (1.0 + 1e-12) + 1e-15);
             }
         }
     }

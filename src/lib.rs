@@ -17,7 +17,8 @@
 //!    scatter ([`scatter`]);
 //! 6. **contact**: kernel contact between bodies with a friction-like plasticity layer
 //!    ([`contact`]);
-//! 7. **time step** from the current wave speed and the stabilisation's stiffening;
+//! 7. **time step** from the deformable nodes' wave speed, the stabilisation's stiffening and
+//!    the contact layer's stiffness;
 //! 8. **velocity update** with lumped masses, gravity, and rigid-body motion;
 //! 9. **boundaries**: kinematic constraints (rigid planes);
 //! 10. **measure**: non-finite chokepoint and energies ([`metrics`]).

@@ -16,6 +16,7 @@ use crate::geometry;
 use crate::material::{Hardening, Material};
 
 pub use crate::boundary::Boundary;
+pub use crate::contact::ContactSettings;
 pub use crate::geometry::Shape;
 pub use crate::integration::IntegrationKind;
 pub use crate::kernel::KernelKind;
@@ -31,7 +32,9 @@ pub struct Scenario {
     pub name: String,
     /// Simulated end time (s).
     pub end_time: f64,
-    /// Courant number: `dt = cfl * min_L V_L^(1/3) / c_L` (the solver's time step).
+    /// Courant number: `dt = cfl * min_L V_L^(1/3) / c_L` over the deformable nodes, with the
+    /// contact layer's frequency where it acts
+    /// ([`Simulation::stable_time_step`](crate::solver::Simulation::stable_time_step)).
     pub cfl: f64,
     /// Simulated time between recorded frames / history rows (s).
     pub output_interval: f64,
@@ -47,6 +50,9 @@ pub struct Scenario {
     /// pairs not listed are frictionless.
     #[serde(default)]
     pub friction: Vec<FrictionPair>,
+    /// Kernel-contact settings ([`crate::contact`]); the defaults unless given.
+    #[serde(default)]
+    pub contact: ContactSettings,
     /// Penetration metrics to report (depth, residual velocity, velocity history), if any.
     #[serde(default)]
     pub penetration: Option<PenetrationSpec>,
@@ -353,6 +359,10 @@ fn numbers(s: &Scenario) -> Vec<(String, f64)> {
         push_vec(&mut out, &format!("{p}.velocity"), b.velocity);
     }
     push_vec(&mut out, "gravity", s.gravity);
+    out.push((
+        "contact.rigid_layer_stiffness".to_string(),
+        s.contact.rigid_layer_stiffness,
+    ));
     for (k, f) in s.friction.iter().enumerate() {
         out.push((format!("friction[{k}].mu"), f.mu));
     }
@@ -600,6 +610,11 @@ impl Scenario {
                 ));
             }
         }
+        positive(
+            "contact.rigid_layer_stiffness".to_string(),
+            self.contact.rigid_layer_stiffness,
+            "contact layer stiffness (a multiple of the deformable body's moduli)",
+        )?;
         if let Some(pen) = &self.penetration {
             for (field, name) in [("projectile", &pen.projectile), ("target", &pen.target)] {
                 if index(name).is_none() {

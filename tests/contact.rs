@@ -245,7 +245,7 @@ fn slope(history: &[(f64, f64, f64)], t0: f64, t1: f64) -> f64 {
 /// fitted over 0.02–0.25 s and must be within 5 % of `mu g = 2.943 m/s^2`.
 #[test]
 fn sliding_block_decelerates_at_mu_g() {
-    let steps = 4_000;
+    let steps = 4_500;
     let (history, _, sim) = block_on_plate(0.3, 1.0, steps);
     let t_end = sim.time;
     assert!(t_end > 0.25, "only {t_end} s simulated");
@@ -361,4 +361,162 @@ fn rigid_rotation_follows_a_spinning_body() {
         "{angle} vs {expected}"
     );
     assert!(offset < 1e-4 * 0.001, "{offset}");
+}
+
+/// An elastic block (20 x 20 x 10 mm, 2.5 mm spacing) squeezed between two rigid plates
+/// pushed `squeeze` spacings into it, with the contact layer at `stiffness` times the
+/// block's moduli, brought to rest by kinetic damping (the velocities zeroed at each peak of
+/// the kinetic energy; Cundall 1987) so that the contact state no longer changes.
+fn squeezed_block(stiffness: f64, squeeze: f64) -> Simulation {
+    let (h, top) = (0.0025, 0.01);
+    let d = squeeze * h;
+    let text = format!(
+        r#"Scenario(
+    name: "squeezed_block",
+    end_time: 1.0,
+    cfl: 0.5,
+    output_interval: 1e-3,
+    discretisation: (kernel: QuarticBSpline, support: 2.8, basis: Linear, integration: Snni),
+    contact: (rigid_layer_stiffness: {stiffness}),
+    bodies: [
+        (
+            name: "block",
+            shape: Box(min: (0.0, 0.0, 0.0), max: (0.02, 0.02, {top})),
+            spacing: {h},
+            material: (density: 2700.0, youngs_modulus: 70e9, poisson_ratio: 0.3,
+                       yield_stress: 1e12, hardening: Perfect),
+        ),
+        (
+            name: "below",
+            shape: Box(min: (-0.01, -0.01, {b0}), max: (0.03, 0.03, {b1})),
+            spacing: {h},
+            material: (density: 2700.0, youngs_modulus: 70e9, poisson_ratio: 0.3,
+                       yield_stress: 1e12, hardening: Perfect),
+            motion: Prescribed,
+        ),
+        (
+            name: "above",
+            shape: Box(min: (-0.01, -0.01, {a0}), max: (0.03, 0.03, {a1})),
+            spacing: {h},
+            material: (density: 2700.0, youngs_modulus: 70e9, poisson_ratio: 0.3,
+                       yield_stress: 1e12, hardening: Perfect),
+            motion: Prescribed,
+        ),
+    ],
+)"#,
+        b0 = -3.0 * h + d,
+        b1 = d,
+        a0 = top - d,
+        a1 = top + 3.0 * h - d,
+    );
+    let scenario = parse_str(&text, "squeezed_block", &[]).unwrap();
+    let mut sim = Simulation::new(&scenario);
+    let mut last = 0.0;
+    for _ in 0..3000 {
+        sim.step().unwrap();
+        let kinetic = sim.energies().kinetic;
+        if kinetic < last {
+            sim.set_velocities(|_| DVec3::ZERO);
+            last = 0.0;
+        } else {
+            last = kinetic;
+        }
+    }
+    sim
+}
+
+/// The growth of a small velocity perturbation with every mode in it, started on the
+/// block at rest: the largest kinetic energy of the difference between the perturbed run and
+/// the unperturbed one over `steps` steps at the step `dt` (the stable step scaled to it),
+/// relative to the start; `None` if the perturbed run stopped (a node ran away or the state
+/// became non-finite). The difference, not the kinetic energy itself, since the block is at
+/// rest but not exactly in equilibrium.
+fn perturbation_growth(sim: &Simulation, dt: f64, steps: usize) -> Option<f64> {
+    let mut reference = sim.clone();
+    reference.set_velocities(|_| DVec3::ZERO);
+    let mut perturbed = sim.clone();
+    perturbed.set_velocities(|x| {
+        let s = 1e3 * x;
+        let v = DVec3::new(
+            (7.1 * s.x + 3.3 * s.y).sin(),
+            (5.3 * s.y + 2.9 * s.z).cos(),
+            (4.7 * s.z + 1.7 * s.x).sin(),
+        );
+        if (0.0..=0.01).contains(&x.z) {
+            1e-6 * v
+        } else {
+            DVec3::ZERO
+        }
+    });
+    let difference = |a: &Simulation, b: &Simulation| -> f64 {
+        let (p, q) = (&a.particles, &b.particles);
+        (0..p.len())
+            .map(|i| p.mass[i] * (p.velocity[i] - q.velocity[i]).length_squared())
+            .sum()
+    };
+    let initial = difference(&perturbed, &reference);
+    let mut largest: f64 = 1.0;
+    for run in [&mut reference, &mut perturbed] {
+        run.cfl = 1.0;
+        run.cfl = dt / run.stable_time_step();
+        run.dt = dt;
+    }
+    for _ in 0..steps {
+        reference.step().ok()?;
+        perturbed.step().ok()?;
+        largest = largest.max(difference(&perturbed, &reference) / initial);
+    }
+    Some(largest)
+}
+
+/// The stable step with kernel contact active against the central difference it is for
+/// (Belytschko, Liu & Moran, *Nonlinear Finite Elements for Continua and Structures*, §6.3;
+/// `tests/elastodynamics.rs` does the same for the bulk): `Simulation::highest_frequency`,
+/// with the contact layer's linearised stiffness in it, is sharp to 3 % (a small
+/// perturbation of the block at rest between the plates stays below twice its start over
+/// 400 steps at 0.97 times `2 / omega_max`, and at 1.03 times it grows a thousandfold or the
+/// run stops), and the scenario's own step (CFL 0.5, the bulk and the layer's Gershgorin
+/// bound per node) lies inside it. The plates are pushed 0.02 spacings in, so that the block
+/// carries little stress: the linearisation is about the state, and a stressed block adds
+/// the stress's own (geometric) stiffness, which the bulk operator leaves out. With the
+/// layer at 16 times the block's moduli the contact sets `omega_max`, above the block's own
+/// (the plates lifted clear).
+#[test]
+fn contact_step_is_the_central_difference_limit() {
+    let free = squeezed_block(16.0, -4.0);
+    assert_eq!(
+        free.contact.pairs(),
+        0,
+        "the lifted plates are clear of the block"
+    );
+    let omega_free = free.highest_frequency(200);
+    for stiffness in [4.0, 16.0] {
+        let sim = squeezed_block(stiffness, 0.02);
+        assert!(sim.contact.pairs() > 0, "the plates touch the block");
+        let omega = sim.highest_frequency(200);
+        let margin = 0.5 * sim.stable_time_step() * omega;
+        let limit = 2.0 / omega;
+        let below = perturbation_growth(&sim, 0.97 * limit, 400);
+        let above = perturbation_growth(&sim, 1.03 * limit, 400);
+        println!(
+            "layer x{stiffness}: omega_max {omega:.4e} rad/s (block alone {omega_free:.4e}); \
+             CFL 0.5 gives dt omega / 2 = {margin:.3}; perturbation x{below:?} at 0.97 of \
+             the limit, x{above:?} at 1.03"
+        );
+        assert!(
+            margin < 1.0,
+            "layer x{stiffness}: the CFL 0.5 step is unstable"
+        );
+        assert!(
+            below.is_some_and(|g| g < 2.0),
+            "layer x{stiffness}: unstable below the limit"
+        );
+        assert!(
+            above.is_none_or(|g| g > 1e3),
+            "layer x{stiffness}: stable above the limit"
+        );
+        if stiffness == 16.0 {
+            assert!(omega > 1.05 * omega_free, "the contact sets omega_max");
+        }
+    }
 }

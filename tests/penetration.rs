@@ -6,20 +6,18 @@
 
 use std::path::Path;
 
-use slrkpm::report::{PenetrationSummary, Status, Summary, ENERGY_BALANCE_BAND};
-use slrkpm::run::{run, RunOptions};
+use slrkpm::report::{PenetrationSummary, Status, ENERGY_BALANCE_BAND};
+use slrkpm::run::{run, RunOptions, RunResult};
 use slrkpm::scenario::load;
 
 /// Run a scenario of `scenarios/` to its end, with no output files.
-fn run_scenario(file: &str) -> Summary {
+fn run_scenario(file: &str) -> RunResult {
     let scenario = load(&Path::new("scenarios").join(file), &[]).expect("valid scenario");
     let options = RunOptions {
         out_dir: None,
         quiet: true,
     };
-    run(&scenario, &options)
-        .unwrap_or_else(|e| panic!("{file} runs through: {e}"))
-        .summary
+    run(&scenario, &options).unwrap_or_else(|e| panic!("{file} runs through: {e}"))
 }
 
 /// The rod's velocity never rises by more than 1 % of the striking velocity from one record
@@ -43,7 +41,7 @@ fn assert_rod_only_slows(p: &PenetrationSummary) {
 /// the contact work and what the target's supporting plane takes, closes within 2 %.
 #[test]
 fn coarse_rigid_penetration_against_cavity_expansion() {
-    let s = &run_scenario("penetration_coarse.ron");
+    let s = &run_scenario("penetration_coarse.ron").summary;
     let p = s.penetration.as_ref().expect("a penetration summary");
     let depth = p.depth_over_diameter.unwrap();
     let model = p.cavity_expansion_depth_over_diameter.unwrap();
@@ -68,18 +66,20 @@ fn coarse_rigid_penetration_against_cavity_expansion() {
 /// the plate separates where its nodes leave each other's supports (the constant-basis
 /// fallback, [`slrkpm::scenario::UnresolvedBasis`]), and the rod leaves with a steady
 /// residual velocity:
-/// - it has passed the plate's rear face, touches nothing at the end, and its velocity no
-///   longer changes (the last five records agree to 0.1 %);
+/// - it has passed the plate's rear face, touches nothing at the end (no contact work over
+///   the last five records), and its velocity no longer changes (the last five records
+///   agree to 0.1 %);
 /// - it only slows down on the way (as in the penetration test);
 /// - the residual velocity lies within 10 % of the thick-target cavity-expansion resistance
 ///   integrated over the plate thickness (DESIGN.md §3 model; it neglects the entry and exit
-///   phases and the bulging of the free rear face; measured at 2 mm +2.6 %, and the finer
+///   phases and the bulging of the free rear face; measured at 2 mm +2.3 %, and the finer
 ///   runs of the README "Validation: perforation" table, converging, +7.5 % at 1.25 mm and
 ///   +9.3 % at 1 mm);
 /// - the energy balance, with the contact work, closes within 2 %.
 #[test]
 fn coarse_rigid_perforation_leaves_with_a_steady_residual_velocity() {
-    let s = &run_scenario("perforation_coarse.ron");
+    let result = run_scenario("perforation_coarse.ron");
+    let s = &result.summary;
     let p = s.penetration.as_ref().expect("a penetration summary");
     let model = p.cavity_expansion_residual_velocity_m_s.unwrap();
     let residual = p.residual_velocity_m_s;
@@ -99,7 +99,22 @@ fn coarse_rigid_perforation_leaves_with_a_steady_residual_velocity() {
         s.constant_basis_nodes_max > 0,
         "the plate tore without any node falling back to the constant basis"
     );
-    assert_eq!(s.contact_pairs, 0);
+    // No contact force at the end: the contact work is the same over the last five records
+    // (plate nodes at the hole's rim may still lie within a kernel radius of the rod's
+    // tail, in pairs that carry no force).
+    let contact: Vec<f64> = result
+        .history
+        .iter()
+        .rev()
+        .take(5)
+        .map(|h| h.energies.contact)
+        .collect();
+    for w in &contact {
+        assert!(
+            (w - contact[0]).abs() < 1e-9 * s.energy.initial_kinetic,
+            "the rod still touches the plate: contact work {contact:?}"
+        );
+    }
     let last: Vec<f64> = p.history.iter().rev().take(5).map(|h| h[1]).collect();
     for v in &last {
         assert!((v / residual - 1.0).abs() < 1e-3, "{last:?}");

@@ -626,7 +626,7 @@ fn bad_override_paths_are_explained() {
 }
 
 /// Contact settings: friction pairs name two different existing bodies once, with a finite
-/// `mu >= 0`; the penetration spec names two different existing bodies; a nosed rod is at
+/// `mu >= 0`; the rigid layer's stiffness is finite and positive (default 4); the penetration spec names two different existing bodies; a nosed rod is at
 /// least as long as its nose. Rigid motions and the optional fields parse.
 #[test]
 fn contact_settings_are_checked() {
@@ -660,6 +660,33 @@ fn contact_settings_are_checked() {
         &with_friction(r#"(bodies: ("a", "b"), mu: 0.1), (bodies: ("b", "a"), mu: 0.2)"#),
         "friction[1].bodies",
         &["already given in friction[0]"],
+    );
+    let with_contact = |settings: &str| {
+        with(
+            TWO_BOXES,
+            "    bodies: [",
+            &format!("    contact: {settings},\n    bodies: ["),
+        )
+    };
+    assert_eq!(parse(TWO_BOXES).unwrap().contact.rigid_layer_stiffness, 4.0);
+    assert_eq!(
+        parse(&with_contact("(rigid_layer_stiffness: 2.5)"))
+            .unwrap()
+            .contact
+            .rigid_layer_stiffness,
+        2.5
+    );
+    for (bad, shown) in [("0.0", "got 0"), ("-1.5", "got -1.5")] {
+        rejected(
+            &with_contact(&format!("(rigid_layer_stiffness: {bad})")),
+            "contact.rigid_layer_stiffness",
+            &["must be > 0", shown],
+        );
+    }
+    rejected(
+        &with_contact("(rigid_layer_stiffness: inf)"),
+        "contact.rigid_layer_stiffness",
+        &["finite"],
     );
     let with_penetration = |spec: &str| {
         with(

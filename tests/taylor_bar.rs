@@ -30,8 +30,8 @@
 //!   the correction (`vc_correction`) is taken out first.
 //! - **Rest**: the final kinetic energy is below 2 % of the initial.
 //!
-//! **Courant number.** DNI, SNNI and VC-SNNI run at the scenarios' CFL 0.5; the stabilised
-//! schemes (NSNI, MSNNI and their VC forms) and the kernel-contact wall at 0.8
+//! **Courant number.** DNI, SNNI, VC-SNNI and the kernel-contact wall run at the scenarios'
+//! CFL 0.5; the stabilised schemes (NSNI, MSNNI and their VC forms) at 0.8
 //! ([`LONG_STEP_CFL`]). At 0.8 the step stays inside the stability limit
 //! `dt omega_max / 2 < 1`: with NSNI's stiffening that margin is at most 0.47 at CFL 0.5 in
 //! the full bar's plastic foot (README, "Validation"), so 0.75 at 0.8; the stabilised
@@ -69,16 +69,16 @@ const VC_MSNNI: (f64, f64) = (0.7068, 1.6516);
 /// VC-NSNI at the scenario's CFL 0.5, without a bulk viscosity.
 const VC_NSNI: (f64, f64) = (0.7168, 1.6619);
 /// Full resolution against the kernel-contact wall, `slrkpm run scenarios/taylor_bar.ron`
-/// (SNNI, the wall at four times the bar's modulus): the rim radius (`radius_rim_cm`) and
-/// the height.
-const SNNI_WALL: (f64, f64) = (0.7593, 1.6465);
+/// (SNNI, the wall's side of the layer at four times the bar's moduli): the rim radius
+/// (`radius_rim_cm`) and the height.
+const SNNI_WALL: (f64, f64) = (0.7601, 1.6456);
 
 /// End time of the coarse runs (s); see the module docs for why it is half the scenarios'.
 const END_TIME: f64 = 40e-6;
 
 /// The Courant number of the runs that take the longer step, against the scenarios' 0.5:
-/// the stabilised schemes' coarse bars and the kernel-contact wall's; see the module docs
-/// for what it changes and why DNI, SNNI and VC-SNNI stay at 0.5.
+/// the stabilised schemes' coarse bars; see the module docs for what it changes and why DNI,
+/// SNNI and VC-SNNI stay at 0.5.
 const LONG_STEP_CFL: &str = "cfl=0.8";
 
 /// Face roughness (`face_roughness`, lattice steps) of a smooth impact face: the stabilised
@@ -281,24 +281,21 @@ fn coarse_taylor_bar_snni_with_bulk_viscosity() {
 const COARSE_SNNI_PLANE: (f64, f64, f64) = (0.7289, 0.7401, 1.6521);
 
 /// The wall as a rigid body in kernel contact, as in Chen et al. (2017)
-/// (`taylor_bar_coarse_wall.ron`, SNNI, the wall at four times the bar's modulus), against
-/// the kinematic plane: the two walls must agree within 1 % at 40 µs in height (measured
-/// −0.21 %), rim radius (the mean around the rim of the initial bottom layer, −0.80 %) and
-/// farthest node (+0.14 %). The wall's wave speed sets the step, so the wall runs at
-/// [`LONG_STEP_CFL`], the bar's own Courant number 0.4. The bottom layer's x and y extents,
-/// set by the one or two rim nodes nearest the lattice axes, differ by −1.3 % on this
-/// lattice and are not held to 1 % (full resolution: +0.40 %). With the bar's own modulus
-/// for the wall the rim radius is 1.1 % larger than on the plane at 80 µs (README, "The
-/// wall"), so the test fails if the layer loses its stiffness. The run is held, like the
-/// schemes above, to the full-resolution run of the same wall (`taylor_bar.ron`): height
-/// within 1 %, rim radius within 6 % (measured −4.8 %). Energy, contact work included,
+/// (`taylor_bar_coarse_wall.ron`, SNNI, the wall's side of the layer at four times the
+/// bar's moduli), against the kinematic plane: the two walls must agree within 1 % at 40 µs
+/// in height (measured −0.10 %), rim radius (the mean around the rim of the initial bottom
+/// layer, −0.81 %) and farthest node (−0.12 %), at the scenario's CFL 0.5 (1,068 steps; the
+/// wall's nodes do not set the step). The bottom layer's x and y extents, set by the one
+/// or two rim nodes nearest the lattice axes, are not held to 1 % on this lattice. With the
+/// layer at the bar's own moduli (`contact.rigid_layer_stiffness` 1) the rim radius is
+/// 1.1 % larger than on the plane at 80 µs (docs/decisions.md, "the Taylor bar's wall"), so
+/// the test fails if the layer loses its stiffness. The run is held, like the schemes above,
+/// to the full-resolution run of the same wall (`taylor_bar.ron`): height within 1 %, rim
+/// radius within 6 % (measured −4.9 %). Energy, contact work included,
 /// within 2 %; the wall takes no work (it does not move).
 #[test]
 fn coarse_taylor_bar_kernel_contact_wall() {
-    let scenario = coarse_scenario(
-        "scenarios/taylor_bar_coarse_wall.ron",
-        &[LONG_STEP_CFL.to_string()],
-    );
+    let scenario = coarse_scenario("scenarios/taylor_bar_coarse_wall.ron", &[]);
     let options = RunOptions {
         out_dir: None,
         quiet: true,

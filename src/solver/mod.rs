@@ -202,10 +202,7 @@ impl Simulation {
         })?;
         self.timed(Stage::Stress, Self::update_stress);
         self.timed(Stage::InternalForce, Self::internal_force);
-        self.timed(Stage::Contact, |s| {
-            s.contact
-                .update(&s.particles, &s.bodies, &s.rigid.rotation, s.dt)
-        });
+        self.timed(Stage::Contact, Self::update_contact);
         let dt_previous = self.dt;
         self.dt = self.timed(Stage::TimeStep, |s| s.next_time_step())?;
         self.timed(Stage::UpdateVelocity, |s| {
@@ -221,6 +218,26 @@ impl Simulation {
         let r = f(self);
         self.stage_times.seconds[stage as usize] += start.elapsed().as_secs_f64();
         r
+    }
+
+    /// [`Stage::Contact`]: the kernel contact of the current configuration
+    /// ([`KernelContact::update`]), with each node's dilatation slope from this step's
+    /// trial gradients for the layer's frequency bound.
+    pub fn update_contact(&mut self) {
+        let (p, bodies) = (&self.particles, &self.bodies);
+        let (neighbours, op) = (&self.neighbours, &self.operator);
+        let slope = |k: usize| {
+            if bodies[p.body[k] as usize].rigid() {
+                0.0
+            } else {
+                op.trial[neighbours.row_range(k)]
+                    .iter()
+                    .map(|g| g.length())
+                    .sum()
+            }
+        };
+        self.contact
+            .update(p, bodies, &self.rigid.rotation, self.dt, &slope);
     }
 
     /// [`Stage::Neighbours`]: exact fixed-radius neighbour rows per body in the current

@@ -66,7 +66,11 @@ impl Simulation {
             })
             .collect();
         let rigid = RigidBodies::new(&particles, &bodies);
-        let contact = KernelContact::new(&bodies, |a, b| scenario.friction_coefficient(a, b));
+        let contact = KernelContact::new(
+            &bodies,
+            |a, b| scenario.friction_coefficient(a, b),
+            scenario.contact,
+        );
         let stabilisation = Stabilisation::new(kind, particles.len());
         let mut sim = Self {
             particles,
