@@ -183,8 +183,7 @@ pub struct KernelContact {
     traction_slope: Vec<f64>,
     /// Gershgorin bound of `omega^2` of the layer at each node (module docs, step 7; 1/s^2).
     frequency_squared: Vec<f64>,
-    /// The dilatation slopes of [`Self::update`] at the candidates (zero elsewhere), kept
-    /// during an update only.
+    /// The dilatation slopes of the last [`Self::update`] at the candidates (zero elsewhere).
     dilatation_slope: Vec<f64>,
     /// Candidate nodes and rows of the search, kept with a skin.
     candidates: ContactCandidates,
@@ -450,7 +449,6 @@ impl KernelContact {
         self.stress.resize(n, DMat3::ZERO);
         self.update_stress(particles, bodies, dt);
         self.forces(particles, bodies);
-        self.dilatation_slope.clear();
     }
 
     /// Contact rows and level-set normals. The candidates ([`ContactCandidates`]) include
@@ -478,19 +476,17 @@ impl KernelContact {
             .fold(0.0f64, f64::max);
         let interacts = |a: usize, b: usize| a != b && !(bodies[a].rigid() && bodies[b].rigid());
         self.candidates.update(particles, bodies, r_max, &interacts);
-        let mut slopes = std::mem::take(&mut self.dilatation_slope);
-        slopes.clear();
-        slopes.resize(n, 0.0);
         let values: Vec<(u32, f64)> = self
             .candidates
             .nodes
             .par_iter()
             .map(|&k| (k, dilatation_slope(k as usize)))
             .collect();
+        self.dilatation_slope.clear();
+        self.dilatation_slope.resize(n, 0.0);
         for (k, value) in values {
-            slopes[k as usize] = value;
+            self.dilatation_slope[k as usize] = value;
         }
-        self.dilatation_slope = slopes;
         self.normal.clear();
         self.normal.resize(n, DVec3::ZERO);
         self.overlap.clear();
@@ -690,8 +686,11 @@ impl KernelContact {
             .map(|(i, forces)| {
                 let a = particles.body[i] as usize;
                 let mut total = DVec3::ZERO;
+                // A rigid node has no frequency of its own: its row gives forces only.
+                let bound = !bodies[a].rigid();
                 let (mut g_sum, mut neighbours_rate) = (DVec3::ZERO, 0.0);
                 let (mut geometric, mut volumetric) = (0.0, 0.0);
+                let own_stress = layer_stress_bound(stress[i], normal[i]);
                 for (&j, f) in rows.row(i).iter().zip(forces.iter_mut()) {
                     let j = j as usize;
                     let b = particles.body[j] as usize;
@@ -700,7 +699,12 @@ impl KernelContact {
                     let sigma = stress[i] + stress[j];
                     if r.dot(sigma * r) < 0.0 {
                         let vv = particles.volume[i] * particles.volume[j] * norm;
-                        let grad = kernel.gradient(r);
+                        if !bound {
+                            *f = vv * (sigma * kernel.gradient(r));
+                            total += *f;
+                            continue;
+                        }
+                        let (grad, curvature) = kernel.gradient_and_hessian_bound(r);
                         *f = vv * (sigma * grad);
                         total += *f;
                         let g = (particles.volume[j] * norm) * grad;
@@ -715,14 +719,13 @@ impl KernelContact {
                         volumetric += f.length() * (dilatation[i] + theta_j);
                         let free = if bodies[b].rigid() { 1.0 } else { 2.0 };
                         geometric += free
-                            * (layer_stress_bound(stress[i], normal[i])
-                                + layer_stress_bound(stress[j], normal[j]))
+                            * (own_stress + layer_stress_bound(stress[j], normal[j]))
                             * particles.volume[j]
                             * norm
-                            * kernel.hessian_bound(r);
+                            * curvature;
                     }
                 }
-                if bodies[a].rigid() || rows.row(i).is_empty() {
+                if !bound || rows.row(i).is_empty() {
                     return (total, 0.0);
                 }
                 let (bulk, shear) = slope(i);

@@ -47,6 +47,15 @@ impl Kernel {
     /// keep the hot loops free of branches.
     #[inline(always)]
     pub fn profile(kind: KernelKind, z: f64) -> (f64, f64) {
+        let (w, dw, _) = Self::profile_derivatives(kind, z);
+        (w, dw)
+    }
+
+    /// Value `w(z)` and the first and second derivatives `dw/dz`, `d^2w/dz^2` of the
+    /// normalised profile at `z >= 0`, from the truncated powers of [`Self::profile`] (which
+    /// is this without the second derivative, bit for bit).
+    #[inline(always)]
+    pub fn profile_derivatives(kind: KernelKind, z: f64) -> (f64, f64, f64) {
         match kind {
             KernelKind::CubicBSpline => {
                 let t1 = (1.0 - z).max(0.0);
@@ -54,6 +63,7 @@ impl Kernel {
                 (
                     2.0 * t1 * t1 * t1 - 8.0 * t0 * t0 * t0,
                     -6.0 * t1 * t1 + 24.0 * t0 * t0,
+                    12.0 * t1 - 48.0 * t0,
                 )
             }
             KernelKind::QuarticBSpline => {
@@ -66,6 +76,7 @@ impl Kernel {
                 (
                     SCALE * (c2 * t2 - 5.0 * c1 * t1 + 10.0 * c0 * t0),
                     SCALE * 2.5 * (-4.0 * c2 + 20.0 * c1 - 40.0 * c0),
+                    SCALE * 2.5 * 2.5 * 12.0 * (t2 * t2 - 5.0 * t1 * t1 + 10.0 * t0 * t0),
                 )
             }
         }
@@ -103,49 +114,35 @@ impl Kernel {
         (w, r * (dw / (self.radius * d)))
     }
 
-    /// Second derivative `d^2 w / dz^2` of the normalised profile at `z >= 0`, from the
-    /// same truncated powers as [`Self::profile`].
-    #[inline]
-    pub fn profile_curvature(kind: KernelKind, z: f64) -> f64 {
-        match kind {
-            KernelKind::CubicBSpline => 12.0 * (1.0 - z).max(0.0) - 48.0 * (0.5 - z).max(0.0),
-            KernelKind::QuarticBSpline => {
-                const SCALE: f64 = 1.0 / 14.375;
-                let q = 2.5 * z;
-                let t2 = (2.5 - q).max(0.0);
-                let t1 = (1.5 - q).max(0.0);
-                let t0 = (0.5 - q).max(0.0);
-                SCALE * 2.5 * 2.5 * 12.0 * (t2 * t2 - 5.0 * t1 * t1 + 10.0 * t0 * t0)
-            }
-        }
-    }
-
     /// Hessian `grad grad phi` for the separation `r = x - x_I`: for the radial profile,
     /// `w'' / a^2` along `r` and `w' / (a |r|)` across it. At `r = 0` both are `w''(0) / a^2`.
     pub fn hessian(&self, r: DVec3) -> DMat3 {
         let a = self.radius;
         let d = r.length();
-        let z = d / a;
-        let along = Self::profile_curvature(self.kind, z) / (a * a);
+        let (_, dw, d2w) = Self::profile_derivatives(self.kind, d / a);
+        let along = d2w / (a * a);
         if d == 0.0 {
             return DMat3::from_diagonal(DVec3::splat(along));
         }
-        let across = Self::profile(self.kind, z).1 / (a * d);
+        let across = dw / (a * d);
         let e = r / d;
         DMat3::from_diagonal(DVec3::splat(across))
             + DMat3::from_cols(e * e.x, e * e.y, e * e.z) * (along - across)
     }
 
-    /// The largest magnitude of an eigenvalue of [`Self::hessian`] at the separation `r`.
-    pub fn hessian_bound(&self, r: DVec3) -> f64 {
+    /// The gradient ([`Self::gradient`], bit for bit) and the largest magnitude of an
+    /// eigenvalue of [`Self::hessian`] at the separation `r`, from one evaluation of the
+    /// profile.
+    #[inline]
+    pub fn gradient_and_hessian_bound(&self, r: DVec3) -> (DVec3, f64) {
         let a = self.radius;
         let d = r.length();
-        let z = d / a;
-        let along = (Self::profile_curvature(self.kind, z) / (a * a)).abs();
+        let (_, dw, d2w) = Self::profile_derivatives(self.kind, d / a);
+        let along = (d2w / (a * a)).abs();
         if d == 0.0 {
-            return along;
+            return (DVec3::ZERO, along);
         }
-        along.max((Self::profile(self.kind, z).1 / (a * d)).abs())
+        (r * (dw / (a * d)), along.max((dw / (a * d)).abs()))
     }
 
     /// Kernel value only, for the separation `r = x - x_I`.
@@ -201,7 +198,8 @@ mod tests {
         }
     }
 
-    /// The Hessian matches a central finite difference of the analytic gradient.
+    /// The Hessian matches a central finite difference of the analytic gradient, and its
+    /// bound bounds its columns.
     #[test]
     fn hessian_matches_finite_difference() {
         for kind in [KernelKind::CubicBSpline, KernelKind::QuarticBSpline] {
@@ -217,8 +215,11 @@ mod tests {
                     let fd = (kernel.gradient(r + e) - kernel.gradient(r - e)) / (2.0 * h);
                     assert!((fd - hess.col(k)).length() < 1e-6, "{kind:?} {r} {k}");
                 }
-                let bound = kernel.hessian_bound(r);
-                assert!(hess.col(0).length() <= bound * (1.0 + 1e-12) + 1e-15);
+                let (grad, bound) = kernel.gradient_and_hessian_bound(r);
+                assert_eq!(grad, kernel.gradient(r));
+                for k in 0..3 {
+                    assert!(hess.col(k).length() <= bound * (1.0 + 1e-12) + 1e-15);
+                }
             }
         }
     }

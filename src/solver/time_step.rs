@@ -7,6 +7,7 @@ use rayon::prelude::*;
 use super::force::assemble_internal_force;
 use super::{Comm, Simulation, StepError, MIN_TIME_STEP_RATIO};
 use crate::integration::{row_gradient, row_stabilisation_gradients};
+use crate::material::tensor::trace;
 use crate::scatter::Scatter;
 
 impl Simulation {
@@ -74,6 +75,14 @@ impl Simulation {
         let material = |node: usize| &bodies[p.body[node] as usize].material;
         let free = |node: usize| !bodies[p.body[node] as usize].rigid();
         let strain = |l: DMat3| 0.5 * (l + l.transpose());
+        // The velocity gradient of `u` at each node, for its stress and its dilatation.
+        let gradient: Vec<DMat3> = (0..p.len())
+            .into_par_iter()
+            .map(|node| {
+                let range = neighbours.row_range(node);
+                row_gradient(neighbours.row(node), &op.trial[range], u)
+            })
+            .collect();
         let (mut scatter, mut force) = (Scatter::default(), Vec::new());
         assemble_internal_force(
             self.discretisation.integration,
@@ -83,11 +92,7 @@ impl Simulation {
             op,
             &mut scatter,
             &mut force,
-            |node| {
-                let range = neighbours.row_range(node);
-                let l = row_gradient(neighbours.row(node), &op.trial[range], u);
-                material(node).elastic_stress(strain(l))
-            },
+            |node| material(node).elastic_stress(strain(gradient[node])),
             |node| {
                 let range = neighbours.row_range(node);
                 let ls = row_stabilisation_gradients(neighbours.row(node), &op.second[range], u);
@@ -95,12 +100,9 @@ impl Simulation {
             },
         );
         let theta: Vec<f64> = (0..p.len())
-            .into_par_iter()
             .map(|node| {
                 if free(node) {
-                    let range = neighbours.row_range(node);
-                    let l = row_gradient(neighbours.row(node), &op.trial[range], u);
-                    l.x_axis.x + l.y_axis.y + l.z_axis.z
+                    trace(&gradient[node])
                 } else {
                     0.0
                 }
