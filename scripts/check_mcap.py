@@ -51,7 +51,9 @@ def main(path):
         assert len(points) == len(x), key
         for i, axis in enumerate("xyz"):
             assert np.array_equal(points[axis], x[:, i].astype(np.float32)), (key, axis)
-        assert np.array_equal(points["eps_p"], np.asarray(state.eps_p, dtype=np.float32)), key
+        for field in ("eps_p", "temperature", "plastic_strain_rate", "damage"):
+            assert np.array_equal(points[field],
+                                  np.asarray(getattr(state, field), dtype=np.float32)), (key, field)
         v = np.asarray(state.velocity).reshape(-1, 3)
         assert np.array_equal(points["speed"], np.linalg.norm(v, axis=1).astype(np.float32)), key
         assert round(state.time * 1e9) == key[1], key

@@ -5,8 +5,8 @@ Usage: check_vtk.py DIR/<scenario>.pvd RUN/particles.mcap
 
 Every `.vtu` of the `.pvd` collection is read with `vtkXMLUnstructuredGridReader` (PyPI `vtk`):
 one vertex cell per point and the documented point arrays; each file's points, velocity,
-`eps_p`, `von_mises` and `pressure` must equal, bit for bit, the `/bodies/<body>/state` frame
-of the MCAP file at the same step (read with the PyPI `mcap` + `mcap-ros2-support` decoder),
+`eps_p`, `von_mises`, `pressure`, `temperature`, `plastic_strain_rate` and `damage` must
+equal, bit for bit, the `/bodies/<body>/state` frame of the MCAP file at the same step (read with the PyPI `mcap` + `mcap-ros2-support` decoder),
 its body index that frame's, and the `.pvd` times and the files' `TimeValue` the frames'
 recorded times.
 """
@@ -65,7 +65,7 @@ def main(pvd_path, mcap_path):
         data = grid.GetPointData()
         array = lambda a: vtk_to_numpy(data.GetArray(a))
         check("velocity", array("velocity"), np.asarray(frame.velocity).reshape(-1, 3))
-        for a in ("eps_p", "von_mises", "pressure"):
+        for a in ("eps_p", "von_mises", "pressure", "temperature", "plastic_strain_rate", "damage"):
             check(a, array(a), np.asarray(getattr(frame, a)))
         check("body", array("body"), np.full(n, frame.body))
     for part, count in seen.items():

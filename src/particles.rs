@@ -75,15 +75,17 @@ impl Particles {
         0.5 * (self.velocity[node] + self.previous_velocity[node])
     }
 
-    /// Append a body's nodes, all at rest in the stress-free state with velocity `velocity`.
+    /// Append a body's nodes, all in the stress-free initial state of `material`
+    /// ([`Material::initial_state`]) with velocity `velocity`.
     pub fn push_nodes(
         &mut self,
         positions: &[DVec3],
         volume: f64,
-        density: f64,
+        material: &Material,
         velocity: DVec3,
         body: u32,
     ) {
+        let density = material.density;
         let n = positions.len();
         self.position.extend_from_slice(positions);
         self.reference_position.extend_from_slice(positions);
@@ -94,7 +96,7 @@ impl Particles {
         self.volume.extend(std::iter::repeat_n(volume, n));
         self.stress.extend(std::iter::repeat_n(DMat3::ZERO, n));
         self.material_state
-            .extend(std::iter::repeat_n(MaterialState::default(), n));
+            .extend(std::iter::repeat_n(material.initial_state(), n));
         self.plastic_work.extend(std::iter::repeat_n(0.0, n));
         self.body.extend(std::iter::repeat_n(body, n));
     }

@@ -64,6 +64,44 @@ pub struct HistoryRow {
     pub projectile_velocity: f64,
     /// Energies (J).
     pub energies: Energies,
+    /// Largest temperature, plastic strain rate and damage over the nodes.
+    pub maxima: MaterialMaxima,
+}
+
+/// The largest temperature, equivalent plastic strain rate and damage over the nodes of a
+/// recorded step (`history.csv`), or over the run (`summary.json`); zero where the
+/// materials have no thermal or damage model.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
+pub struct MaterialMaxima {
+    /// Temperature (K).
+    pub temperature_k: f64,
+    /// Equivalent plastic strain rate (1/s).
+    pub plastic_strain_rate_per_s: f64,
+    /// Johnson–Cook damage (-).
+    pub damage: f64,
+}
+
+impl MaterialMaxima {
+    /// The maxima of per-node `temperature`, `plastic_strain_rate` and `damage`.
+    pub fn of(temperature: &[f64], plastic_strain_rate: &[f64], damage: &[f64]) -> Self {
+        let max = |x: &[f64]| x.iter().copied().fold(0.0, f64::max);
+        Self {
+            temperature_k: max(temperature),
+            plastic_strain_rate_per_s: max(plastic_strain_rate),
+            damage: max(damage),
+        }
+    }
+
+    /// The larger of `self` and `other`, field by field.
+    pub fn max(self, other: Self) -> Self {
+        Self {
+            temperature_k: self.temperature_k.max(other.temperature_k),
+            plastic_strain_rate_per_s: self
+                .plastic_strain_rate_per_s
+                .max(other.plastic_strain_rate_per_s),
+            damage: self.damage.max(other.damage),
+        }
+    }
 }
 
 /// Metrics of one body, in centimetres as the Taylor-bar literature reports them.
@@ -211,6 +249,8 @@ pub struct Summary {
     pub constant_basis_nodes: usize,
     /// The most such nodes in any one step.
     pub constant_basis_nodes_max: usize,
+    /// The largest temperature, plastic strain rate and damage of any recorded step.
+    pub material_maxima: MaterialMaxima,
 }
 
 /// The penetration results of `summary.json` ([`crate::scenario::PenetrationSpec`]).

@@ -12,7 +12,8 @@ use crate::metrics::{cylinder_metrics, CavityExpansion, PenetrationProbe};
 use crate::record::summary::SummaryRecorder;
 use crate::record::{Frame, RecordError, Recorder, Recorders};
 use crate::report::{
-    utc_timestamp, EnergyBalance, HistoryRow, PenetrationSummary, Status, Summary, COMMIT, VERSION,
+    utc_timestamp, EnergyBalance, HistoryRow, MaterialMaxima, PenetrationSummary, Status, Summary,
+    COMMIT, VERSION,
 };
 use crate::scenario::Scenario;
 use crate::solver::{Simulation, StepError};
@@ -272,6 +273,9 @@ fn summarise(
             .map(|(n, s)| (n.to_string(), 1e3 * s / sim.step.max(1) as f64))
             .collect(),
         contact_pairs: sim.contact.pairs(),
+        material_maxima: history
+            .iter()
+            .fold(MaterialMaxima::default(), |m, r| m.max(r.maxima)),
         constant_basis_nodes: sim.constant_basis_nodes(),
         constant_basis_nodes_max: sim.constant_basis_nodes_max,
     }

@@ -13,7 +13,7 @@ use serde::{Deserialize, Serialize};
 use serde_json::Value;
 
 use crate::geometry;
-use crate::material::{Hardening, Material};
+use crate::material::Material;
 
 pub use crate::boundary::Boundary;
 pub use crate::contact::ContactSettings;
@@ -341,20 +341,8 @@ fn numbers(s: &Scenario) -> Vec<(String, f64)> {
             }
         }
         out.push((format!("{p}.spacing"), b.spacing));
-        let m = &b.material;
-        out.push((format!("{p}.material.density"), m.density));
-        out.push((format!("{p}.material.youngs_modulus"), m.youngs_modulus));
-        out.push((format!("{p}.material.poisson_ratio"), m.poisson_ratio));
-        out.push((format!("{p}.material.yield_stress"), m.yield_stress));
-        match m.hardening {
-            Hardening::Perfect => {}
-            Hardening::Linear { modulus } => {
-                out.push((format!("{p}.material.hardening.modulus"), modulus));
-            }
-            Hardening::Power { a, n } => {
-                out.push((format!("{p}.material.hardening.a"), a));
-                out.push((format!("{p}.material.hardening.n"), n));
-            }
+        for (field, x) in b.material.numbers() {
+            out.push((format!("{p}.material.{field}"), x));
         }
         push_vec(&mut out, &format!("{p}.velocity"), b.velocity);
     }
@@ -650,44 +638,11 @@ impl Scenario {
 fn check_body(i: usize, b: &BodySpec) -> Result<(), Problem> {
     let p = format!("bodies[{i}]");
     positive(format!("{p}.spacing"), b.spacing, "particle spacing")?;
-    let m = &b.material;
-    positive(format!("{p}.material.density"), m.density, "density")?;
-    positive(
-        format!("{p}.material.youngs_modulus"),
-        m.youngs_modulus,
-        "Young's modulus",
-    )?;
-    if !(m.poisson_ratio > -1.0 && m.poisson_ratio < 0.5) {
+    if let Err(problem) = b.material.check() {
         return Err(Problem::new(
-            format!("{p}.material.poisson_ratio"),
-            format!(
-                "Poisson's ratio must lie in the open interval (-1, 0.5), got {}",
-                m.poisson_ratio
-            ),
+            format!("{p}.material.{}", problem.field),
+            problem.message,
         ));
-    }
-    positive(
-        format!("{p}.material.yield_stress"),
-        m.yield_stress,
-        "yield stress",
-    )?;
-    let non_negative = |field: &str, x: f64, what: &str| {
-        if x >= 0.0 {
-            Ok(())
-        } else {
-            Err(Problem::new(
-                format!("{p}.material.hardening.{field}"),
-                format!("{what} must be >= 0, got {x}"),
-            ))
-        }
-    };
-    match m.hardening {
-        Hardening::Perfect => {}
-        Hardening::Linear { modulus } => non_negative("modulus", modulus, "hardening modulus")?,
-        Hardening::Power { a, n } => {
-            non_negative("a", a, "power-law coefficient a")?;
-            non_negative("n", n, "power-law exponent n")?;
-        }
     }
     match b.shape {
         Shape::Cylinder { radius, height, .. } => {

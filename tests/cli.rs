@@ -70,7 +70,9 @@ fn run_writes_summary_and_history() {
     let header = lines.next().unwrap();
     assert!(header.starts_with("time_s,height_m,radius_m,penetration_depth_m"));
     assert!(
-        header.ends_with("viscous_J,vc_correction_J,total_J"),
+        header.ends_with(
+            "viscous_J,vc_correction_J,total_J,max_temperature_K,max_plastic_strain_rate_1_s,max_damage"
+        ),
         "{header}"
     );
     let columns = header.split(',').count();

@@ -11,6 +11,10 @@ fn aluminium() -> Material {
         poisson_ratio: 0.3,
         yield_stress: 0.29e9,
         hardening: Hardening::Power { a: 125.0, n: 0.1 },
+        strain_rate: None,
+        thermal: None,
+        equation_of_state: EquationOfState::Linear,
+        damage: None,
     }
 }
 
@@ -31,8 +35,13 @@ fn all_laws() -> [Material; 3] {
 
 /// [`Material::update_stress`] with the equivalent plastic strain as a plain number.
 fn update(m: &Material, stress: &mut DMat3, eps_p: &mut f64, l: DMat3, dt: f64) -> StressUpdate {
-    let mut state = MaterialState { eps_p: *eps_p };
-    let result = m.update_stress(stress, &mut state, l, dt);
+    let mut state = MaterialState {
+        eps_p: *eps_p,
+        ..MaterialState::default()
+    };
+    let result = m
+        .update_stress(stress, &mut state, l, dt)
+        .expect("the return map converges");
     *eps_p = state.eps_p;
     result
 }
@@ -330,7 +339,7 @@ fn elastic_energy_matches_half_sigma_eps() {
     let uniaxial = DMat3::from_diagonal(DVec3::new(2e-3, 0.0, 0.0));
     let sigma = hooke(uniaxial);
     let expected = half_work(sigma, uniaxial);
-    assert!(((mat.elastic_energy_density(&sigma) - expected) / expected).abs() <= 1e-12);
+    assert!(((mat.elasticity().energy_density(&sigma) - expected) / expected).abs() <= 1e-12);
     assert!(((expected - 0.5 * (lambda + 2.0 * g) * 4e-6) / expected).abs() <= 1e-12);
 
     let mut rng = Lcg(11);
@@ -338,7 +347,7 @@ fn elastic_energy_matches_half_sigma_eps() {
         let eps = 1e-3 * rng.sym();
         let sigma = hooke(eps);
         let expected = half_work(sigma, eps);
-        assert!(((mat.elastic_energy_density(&sigma) - expected) / expected).abs() <= 1e-12);
+        assert!(((mat.elasticity().energy_density(&sigma) - expected) / expected).abs() <= 1e-12);
     }
 
     let (e, nu, rho) = (mat.youngs_modulus, mat.poisson_ratio, mat.density);
@@ -395,7 +404,7 @@ fn stress_points_reproduce_the_elastic_stabilisation_stress() {
             0.5 * (a - a.transpose())
         };
         let ds = [rng.sym(), rng.sym(), rng.sym()].map(|a| a * (0.3 * rate / reach));
-        let stabilisation = advance(&m, &mut points, d + w, ds, reach, dt);
+        let stabilisation = advance(&m, &mut points, d + w, ds, reach, dt).expect("converges");
         for ((lin, dk), s) in linear.iter_mut().zip(ds).zip(stabilisation) {
             *lin = m.elastic_update(lin, w, dk, dt);
             worst = worst.max(norm(&(s - *lin)) / norm(lin));
@@ -448,7 +457,7 @@ fn stress_points_dissipate_at_second_order_in_a_smooth_plastic_flow() {
         let (mut stabilisation, mut plastic) = (0.0, 0.0);
         while eps_p < 0.2 {
             plastic += update(&m, &mut stress, &mut eps_p, l, dt).plastic_work_density;
-            let new = advance(&m, &mut points, l, ls, reach, dt);
+            let new = advance(&m, &mut points, l, ls, reach, dt).expect("converges");
             for ((n, o), lk) in new.iter().zip(old).zip(ls) {
                 let dk = 0.5 * (lk + lk.transpose());
                 let mid = 0.5 * (*n + o);

@@ -421,9 +421,12 @@ fn smooth_isochoric_plastic_flow_does_no_stabilisation_work() {
             let mut points = NodeStressPoints::default();
             let mut old = [DMat3::ZERO; 3];
             for _ in 0..150 {
-                let update = material.update_stress(&mut stress, &mut state, l, dt);
+                let update = material
+                    .update_stress(&mut stress, &mut state, l, dt)
+                    .expect("the return map converges");
                 plastic += update.plastic_work_density * volume;
-                let new = advance(&material, &mut points, l, ls, reach, dt);
+                let new = advance(&material, &mut points, l, ls, reach, dt)
+                    .expect("the stress points' return maps converge");
                 for k in 0..3 {
                     let dk = 0.5 * (ls[k] + ls[k].transpose());
                     let mid = 0.5 * (new[k] + old[k]);

@@ -46,6 +46,9 @@ struct Snapshot {
     eps_p: Vec<f64>,
     von_mises: Vec<f64>,
     pressure: Vec<f64>,
+    temperature: Vec<f64>,
+    plastic_strain_rate: Vec<f64>,
+    damage: Vec<f64>,
     body: Vec<u32>,
     energies: Energies,
     metrics: Vec<(usize, CylinderMetrics)>,
@@ -68,6 +71,13 @@ impl Recorder for Capture {
                 .map(|(a, b)| 0.5 * (*a + *b))
                 .collect(),
             eps_p: p.material_state.iter().map(|s| s.eps_p).collect(),
+            temperature: p.material_state.iter().map(|s| s.temperature).collect(),
+            plastic_strain_rate: p
+                .material_state
+                .iter()
+                .map(|s| s.plastic_strain_rate)
+                .collect(),
+            damage: p.material_state.iter().map(|s| s.damage).collect(),
             von_mises: p.stress.iter().map(von_mises).collect(),
             pressure: p.stress.iter().map(pressure).collect(),
             body: p.body.clone(),
@@ -216,6 +226,9 @@ fn mcap_holds_every_recorded_step_as_in_memory() {
             assert_eq!(f.eps_p, snap.eps_p);
             assert_eq!(f.von_mises, snap.von_mises);
             assert_eq!(f.pressure, snap.pressure);
+            assert_eq!(f.temperature, snap.temperature);
+            assert_eq!(f.plastic_strain_rate, snap.plastic_strain_rate);
+            assert_eq!(f.damage, snap.damage);
         } else if topic == points_topic("bar") {
             let m: serde_json::Value = serde_json::from_slice(&message.data).unwrap();
             assert_eq!(m["point_stride"], POINT_STRIDE);
@@ -235,6 +248,9 @@ fn mcap_holds_every_recorded_step_as_in_memory() {
                     "von_mises",
                     "pressure",
                     "speed",
+                    "temperature",
+                    "plastic_strain_rate",
+                    "damage",
                     "body"
                 ]
             );
@@ -243,7 +259,8 @@ fn mcap_holds_every_recorded_step_as_in_memory() {
                 .unwrap();
             assert_eq!(data.len(), POINT_STRIDE * snap.position.len());
             let f32_at = |i: usize, off: usize| {
-                f32::from_le_bytes(data[i * 32 + off..i * 32 + off + 4].try_into().unwrap())
+                let at = i * POINT_STRIDE + off;
+                f32::from_le_bytes(data[at..at + 4].try_into().unwrap())
             };
             for i in (0..snap.position.len()).step_by(97) {
                 let x = snap.position[i];
@@ -255,7 +272,11 @@ fn mcap_holds_every_recorded_step_as_in_memory() {
                 assert_eq!(f32_at(i, 16), snap.von_mises[i] as f32);
                 assert_eq!(f32_at(i, 20), snap.pressure[i] as f32);
                 assert_eq!(f32_at(i, 24), snap.velocity[i].length() as f32);
-                let body = u32::from_le_bytes(data[i * 32 + 28..i * 32 + 32].try_into().unwrap());
+                assert_eq!(f32_at(i, 28), snap.temperature[i] as f32);
+                assert_eq!(f32_at(i, 32), snap.plastic_strain_rate[i] as f32);
+                assert_eq!(f32_at(i, 36), snap.damage[i] as f32);
+                let at = i * POINT_STRIDE + 40;
+                let body = u32::from_le_bytes(data[at..at + 4].try_into().unwrap());
                 assert_eq!(body, snap.body[i]);
             }
             let ns = message.log_time;

@@ -771,3 +771,78 @@ fn unresolved_basis_is_checked() {
         &["smoothed scheme", "Dni"],
     );
 }
+
+/// The shipped copper Taylor test (Johnson–Cook strength with heating) parses, and each of
+/// its new constants out of range is one error naming the field.
+#[test]
+fn johnson_cook_constants_are_range_checked() {
+    let copper = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/scenarios/taylor_copper_190.ron"
+    ))
+    .expect("read");
+    let s = parse(&copper).expect("valid");
+    assert!(s.bodies[0].material.thermal.is_some());
+    let cases: [(&str, &str, &str, &[&str]); 8] = [
+        ("n: 0.31", "n: 1.5", "hardening.n", &["in [0, 1]"]),
+        ("b: 292e6", "b: -1.0", "hardening.b", &[">= 0"]),
+        ("c: 0.025", "c: -0.1", "strain_rate.c", &[">= 0"]),
+        (
+            "reference_rate: 1.0",
+            "reference_rate: 0.0",
+            "strain_rate.reference_rate",
+            &["> 0"],
+        ),
+        (
+            "specific_heat: 383.0",
+            "specific_heat: 0.0",
+            "thermal.specific_heat",
+            &["> 0"],
+        ),
+        (
+            "taylor_quinney: 0.9",
+            "taylor_quinney: 1.2",
+            "thermal.taylor_quinney",
+            &["[0, 1]"],
+        ),
+        (
+            "melt_temperature: 1356.0",
+            "melt_temperature: 200.0",
+            "thermal.melt_temperature",
+            &["above the room temperature"],
+        ),
+        (
+            "softening_exponent: 1.09",
+            "softening_exponent: 0.0",
+            "thermal.softening_exponent",
+            &["> 0"],
+        ),
+    ];
+    for (from, to, field, words) in cases {
+        rejected(
+            &with(&copper, from, to),
+            &format!("bodies[0].material.{field}"),
+            words,
+        );
+    }
+    let eos = with(
+        &copper,
+        "softening_exponent: 1.09,\n                ),",
+        "softening_exponent: 1.09,\n                ),\n                equation_of_state: MieGruneisen(c0: -3940.0, s: 1.49, gamma0: 2.02),",
+    );
+    rejected(&eos, "bodies[0].material.equation_of_state.c0", &["> 0"]);
+    let damage = with(
+        &copper,
+        "softening_exponent: 1.09,\n                ),",
+        "softening_exponent: 1.09,\n                ),\n                damage: (d1: 0.54, d2: 4.89, d3: -3.03, d4: 0.014, d5: 1.12),",
+    );
+    assert!(parse(&damage).expect("valid").bodies[0]
+        .material
+        .damage
+        .is_some());
+    rejected(
+        &with(&damage, "d4: 0.014", "d4: inf"),
+        "bodies[0].material.damage.d4",
+        &["finite"],
+    );
+}

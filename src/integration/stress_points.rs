@@ -33,7 +33,7 @@
 
 use glam::DMat3;
 
-use crate::material::{Material, MaterialState};
+use crate::material::{Material, MaterialError, MaterialState};
 
 /// The state of one stress point: Cauchy stress (Pa) and material state.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -57,7 +57,8 @@ pub fn stabilisation_stresses(points: &NodeStressPoints, reach: f64) -> [DMat3; 
 /// Advance a node's stress points over `dt` with the node's velocity gradient `l` and its
 /// stabilisation gradients `ls` (`L^s_k = sum_I v_I (x) S_I e_k`) at reach `reach`, each
 /// point by the material's own update ([`Material::update_stress`]) with `l ± reach ls_k`;
-/// returns the new stabilisation stresses ([`stabilisation_stresses`]).
+/// returns the new stabilisation stresses ([`stabilisation_stresses`]), or the first
+/// stress point's material failure.
 #[inline]
 pub fn advance(
     material: &Material,
@@ -66,11 +67,11 @@ pub fn advance(
     ls: [DMat3; 3],
     reach: f64,
     dt: f64,
-) -> [DMat3; 3] {
+) -> Result<[DMat3; 3], MaterialError> {
     for (pair, lk) in points.iter_mut().zip(ls) {
         let [plus, minus] = pair;
-        material.update_stress(&mut plus.stress, &mut plus.state, l + reach * lk, dt);
-        material.update_stress(&mut minus.stress, &mut minus.state, l - reach * lk, dt);
+        material.update_stress(&mut plus.stress, &mut plus.state, l + reach * lk, dt)?;
+        material.update_stress(&mut minus.stress, &mut minus.state, l - reach * lk, dt)?;
     }
-    stabilisation_stresses(points, reach)
+    Ok(stabilisation_stresses(points, reach))
 }

@@ -21,6 +21,15 @@ pub enum Hardening {
         /// Exponent `n` (dimensionless).
         n: f64,
     },
+    /// The strain-hardening term of Johnson & Cook (1983): `K(ep) = A + B ep^n` with
+    /// `A = sigma_Y`. The rate and temperature factors of their flow stress are the
+    /// material's [`super::StrainRate`] and [`super::Thermal`].
+    JohnsonCook {
+        /// Hardening coefficient `B` (Pa).
+        b: f64,
+        /// Hardening exponent `n` (dimensionless, `0 <= n <= 1`).
+        n: f64,
+    },
 }
 
 impl Hardening {
@@ -31,17 +40,21 @@ impl Hardening {
             Hardening::Perfect => sy,
             Hardening::Linear { modulus } => sy + modulus * eps_p,
             Hardening::Power { a, n } => sy * (1.0 + a * eps_p).powf(n),
+            Hardening::JohnsonCook { b, n } => sy + b * eps_p.powf(n),
         }
     }
 
     /// Hardening modulus `K'(ep) = dK/dep`, the analytic derivative of
     /// [`Self::flow_stress`]: `0` (perfect), `modulus` (linear),
-    /// `sigma_Y a n (1 + a ep)^(n-1)` (power law).
+    /// `sigma_Y a n (1 + a ep)^(n-1)` (power law), `B n ep^(n-1)` (Johnson–Cook; infinite at
+    /// `ep = 0` for `n < 1`, which the bracketed return map tolerates).
     pub fn modulus(&self, yield_stress: f64, eps_p: f64) -> f64 {
         match *self {
             Hardening::Perfect => 0.0,
             Hardening::Linear { modulus } => modulus,
             Hardening::Power { a, n } => yield_stress * a * n * (1.0 + a * eps_p).powf(n - 1.0),
+            Hardening::JohnsonCook { b, n } if b == 0.0 || n == 0.0 => 0.0,
+            Hardening::JohnsonCook { b, n } => b * n * eps_p.powf(n - 1.0),
         }
     }
 }

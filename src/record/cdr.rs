@@ -28,6 +28,9 @@ float64[] velocity  # full-step velocity v^n (m/s), 3 per node
 float64[] eps_p     # equivalent plastic strain (-)
 float64[] von_mises # von Mises stress (Pa)
 float64[] pressure  # pressure, positive in compression (Pa)
+float64[] temperature          # temperature (K), zero without a thermal model
+float64[] plastic_strain_rate  # equivalent plastic strain rate (1/s)
+float64[] damage               # Johnson-Cook damage (-), zero without a damage model
 ";
 
 /// One body's nodes at one recorded step, at full (`f64`) precision.
@@ -51,6 +54,12 @@ pub struct ParticleFrame {
     pub von_mises: Vec<f64>,
     /// Pressure, positive in compression (Pa).
     pub pressure: Vec<f64>,
+    /// Temperature (K).
+    pub temperature: Vec<f64>,
+    /// Equivalent plastic strain rate (1/s).
+    pub plastic_strain_rate: Vec<f64>,
+    /// Johnson–Cook damage (-).
+    pub damage: Vec<f64>,
 }
 
 /// A message that is not a well-formed [`ParticleFrame`].
@@ -73,7 +82,10 @@ impl ParticleFrame {
             velocity: frame.fields.velocity[nodes.clone()].to_vec(),
             eps_p: frame.fields.eps_p[nodes.clone()].to_vec(),
             von_mises: frame.fields.von_mises[nodes.clone()].to_vec(),
-            pressure: frame.fields.pressure[nodes].to_vec(),
+            pressure: frame.fields.pressure[nodes.clone()].to_vec(),
+            temperature: frame.fields.temperature[nodes.clone()].to_vec(),
+            plastic_strain_rate: frame.fields.plastic_strain_rate[nodes.clone()].to_vec(),
+            damage: frame.fields.damage[nodes].to_vec(),
         }
     }
 
@@ -81,7 +93,7 @@ impl ParticleFrame {
     pub fn encode(&self) -> Vec<u8> {
         let n = self.position.len();
         let mut w = Writer(Vec::with_capacity(
-            64 + self.body_name.len() + 11 * 8 * n + 40,
+            64 + self.body_name.len() + 14 * 8 * n + 52,
         ));
         w.0.extend_from_slice(&[0x00, 0x01, 0x00, 0x00]);
         w.f64(self.time);
@@ -92,7 +104,14 @@ impl ParticleFrame {
         w.0.push(0);
         w.vectors(&self.position);
         w.vectors(&self.velocity);
-        for s in [&self.eps_p, &self.von_mises, &self.pressure] {
+        for s in [
+            &self.eps_p,
+            &self.von_mises,
+            &self.pressure,
+            &self.temperature,
+            &self.plastic_strain_rate,
+            &self.damage,
+        ] {
             w.scalars(s);
         }
         w.0
@@ -128,6 +147,9 @@ impl ParticleFrame {
             eps_p: r.scalars()?,
             von_mises: r.scalars()?,
             pressure: r.scalars()?,
+            temperature: r.scalars()?,
+            plastic_strain_rate: r.scalars()?,
+            damage: r.scalars()?,
         })
     }
 }
@@ -263,6 +285,9 @@ mod tests {
                 eps_p: vec![0.0, 1.5],
                 von_mises: vec![2.9e8, 3.1e8],
                 pressure: vec![-1e9, 4e9],
+                temperature: vec![295.0, 412.5],
+                plastic_strain_rate: vec![0.0, 3.2e4],
+                damage: vec![0.0, 1.0],
             };
             let bytes = m.encode();
             assert_eq!(ParticleFrame::decode(&bytes), Ok(m.clone()));

@@ -11,7 +11,8 @@
 //! | `/energies` | `slrkpm.Energies` (`jsonschema`) | `json` | recorded step |
 //!
 //! The point cloud packs, per node, `f32` fields `x, y, z` (m), `eps_p`, `von_mises` (Pa),
-//! `pressure` (Pa), `speed` (m/s) and a `u32` `body`, 32 bytes a point. The `state` channel
+//! `pressure` (Pa), `speed` (m/s), `temperature` (K), `plastic_strain_rate` (1/s), `damage`
+//! and a `u32` `body`, 44 bytes a point. The `state` channel
 //! holds the same nodes at full precision, with velocities. At the end, a metadata record
 //! `slrkpm` names the scenario and bodies, and one named `summary` holds `summary.json`.
 
@@ -58,7 +59,7 @@ pub fn metrics_topic(name: &str) -> String {
 
 /// The fields of a point, as `(name, byte offset, foxglove.NumericType)`: `FLOAT32` = 7,
 /// `UINT32` = 5.
-pub const POINT_FIELDS: [(&str, u32, u32); 8] = [
+pub const POINT_FIELDS: [(&str, u32, u32); 11] = [
     ("x", 0, 7),
     ("y", 4, 7),
     ("z", 8, 7),
@@ -66,11 +67,14 @@ pub const POINT_FIELDS: [(&str, u32, u32); 8] = [
     ("von_mises", 16, 7),
     ("pressure", 20, 7),
     ("speed", 24, 7),
-    ("body", 28, 5),
+    ("temperature", 28, 7),
+    ("plastic_strain_rate", 32, 7),
+    ("damage", 36, 7),
+    ("body", 40, 5),
 ];
 
 /// Bytes per point of the point cloud.
-pub const POINT_STRIDE: usize = 32;
+pub const POINT_STRIDE: usize = 44;
 
 /// `foxglove.PointCloud` as a JSON schema (Foxglove's definition, without its optional
 /// `uuid` and `lineage` fields).
@@ -293,6 +297,9 @@ impl McapRecorder {
                 f.von_mises[i],
                 f.pressure[i],
                 f.speed[i],
+                f.temperature[i],
+                f.plastic_strain_rate[i],
+                f.damage[i],
             ] {
                 self.points.extend_from_slice(&(v as f32).to_le_bytes());
             }

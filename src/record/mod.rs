@@ -16,10 +16,10 @@ pub mod vtk;
 
 use std::path::{Path, PathBuf};
 
-use crate::material::{pressure, von_mises};
+use crate::material::{pressure, von_mises, MaterialState};
 use crate::metrics::{cylinder_metrics, CylinderMetrics};
 use crate::particles::{Body, Particles};
-use crate::report::{HistoryRow, Summary};
+use crate::report::{HistoryRow, MaterialMaxima, Summary};
 use crate::solver::Energies;
 
 /// A recorder could not write its output: the file (or address) and why.
@@ -71,11 +71,20 @@ pub struct NodeFields {
     pub pressure: Vec<f64>,
     /// Equivalent plastic strain (-).
     pub eps_p: Vec<f64>,
+    /// Equivalent plastic strain rate of the last step (1/s).
+    pub plastic_strain_rate: Vec<f64>,
+    /// Temperature (K); zero for a material without a thermal model.
+    pub temperature: Vec<f64>,
+    /// Johnson–Cook damage (-); zero without a damage model.
+    pub damage: Vec<f64>,
 }
 
 impl NodeFields {
     /// The fields of every node of `particles`.
     pub fn new(particles: &Particles) -> Self {
+        let state = |field: fn(&MaterialState) -> f64| -> Vec<f64> {
+            particles.material_state.iter().map(field).collect()
+        };
         let velocity: Vec<_> = (0..particles.len())
             .map(|i| particles.full_step_velocity(i))
             .collect();
@@ -84,7 +93,10 @@ impl NodeFields {
             velocity,
             von_mises: particles.stress.iter().map(von_mises).collect(),
             pressure: particles.stress.iter().map(pressure).collect(),
-            eps_p: particles.material_state.iter().map(|s| s.eps_p).collect(),
+            eps_p: state(|s| s.eps_p),
+            plastic_strain_rate: state(|s| s.plastic_strain_rate),
+            temperature: state(|s| s.temperature),
+            damage: state(|s| s.damage),
         }
     }
 }
@@ -125,12 +137,18 @@ impl<'a> Frame<'a> {
             .filter_map(|(b, body)| cylinder_metrics(particles, body).map(|m| (b, m)))
             .collect();
         let first = metrics.first().map(|(_, m)| *m);
+        let fields = NodeFields::new(particles);
+        let maxima = MaterialMaxima::of(
+            &fields.temperature,
+            &fields.plastic_strain_rate,
+            &fields.damage,
+        );
         Self {
             step,
             time,
             particles,
             bodies,
-            fields: NodeFields::new(particles),
+            fields,
             history: HistoryRow {
                 time,
                 height: first.map_or(f64::NAN, |m| m.height),
@@ -138,6 +156,7 @@ impl<'a> Frame<'a> {
                 penetration_depth: f64::NAN,
                 projectile_velocity: f64::NAN,
                 energies,
+                maxima,
             },
             metrics,
         }
@@ -212,6 +231,12 @@ pub enum ColorBy {
     Vm,
     /// Speed `|v^n|`.
     Speed,
+    /// Temperature (materials with a thermal model).
+    Temperature,
+    /// Equivalent plastic strain rate.
+    Rate,
+    /// Johnson–Cook damage.
+    Damage,
     /// Body index.
     Body,
 }

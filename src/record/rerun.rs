@@ -118,6 +118,9 @@ impl RerunRecorder {
             ColorBy::Eps => &frame.fields.eps_p,
             ColorBy::Vm => &frame.fields.von_mises,
             ColorBy::Speed => &frame.fields.speed,
+            ColorBy::Temperature => &frame.fields.temperature,
+            ColorBy::Rate => &frame.fields.plastic_strain_rate,
+            ColorBy::Damage => &frame.fields.damage,
             ColorBy::Body => {
                 return p.body.iter().map(|&b| body_color(b)).collect();
             }

@@ -38,10 +38,13 @@ impl Recorder for SummaryRecorder {
 /// The header of `history.csv`.
 pub const HISTORY_HEADER: &str =
     "time_s,height_m,radius_m,penetration_depth_m,projectile_velocity_m_s,kinetic_J,elastic_J,\
-plastic_J,internal_J,stabilisation_J,wall_J,contact_J,gravity_J,viscous_J,vc_correction_J,total_J";
+plastic_J,internal_J,stabilisation_J,wall_J,contact_J,gravity_J,viscous_J,vc_correction_J,total_J,\
+max_temperature_K,max_plastic_strain_rate_1_s,max_damage";
 
 /// `history` as the text of `history.csv`: the row's metrics, then its energies
-/// ([`crate::solver::Energies::named`], one column each, named with the suffix `_J`).
+/// ([`crate::solver::Energies::named`], one column each, named with the suffix `_J`), then
+/// the largest temperature, plastic strain rate and damage over the nodes
+/// ([`crate::report::MaterialMaxima`]).
 pub fn history_csv(history: &[HistoryRow]) -> String {
     let mut csv = format!("{HISTORY_HEADER}\n");
     for r in history {
@@ -53,9 +56,15 @@ pub fn history_csv(history: &[HistoryRow]) -> String {
             r.projectile_velocity,
         ];
         let energies = r.energies.named().map(|(_, value)| value);
+        let maxima = [
+            r.maxima.temperature_k,
+            r.maxima.plastic_strain_rate_per_s,
+            r.maxima.damage,
+        ];
         let row: Vec<String> = metrics
             .iter()
             .chain(&energies)
+            .chain(&maxima)
             .map(|v| format!("{v:.9e}"))
             .collect();
         csv.push_str(&row.join(","));
@@ -103,7 +112,8 @@ mod tests {
     use super::*;
     use crate::solver::Energies;
 
-    /// The header names the energies as [`Energies::named`] orders them.
+    /// The header names the energies as [`Energies::named`] orders them, then the material
+    /// maxima.
     #[test]
     fn header_names_every_energy_in_order() {
         let energies: Vec<String> = Energies::default()
@@ -112,7 +122,8 @@ mod tests {
             .map(|(name, _)| format!("{name}_J"))
             .collect();
         let expected = format!(
-            "time_s,height_m,radius_m,penetration_depth_m,projectile_velocity_m_s,{}",
+            "time_s,height_m,radius_m,penetration_depth_m,projectile_velocity_m_s,{},\
+             max_temperature_K,max_plastic_strain_rate_1_s,max_damage",
             energies.join(",")
         );
         assert_eq!(HISTORY_HEADER, expected);

@@ -34,6 +34,9 @@
 //! | `PointData/eps_p` | node | `Float64` | equivalent plastic strain (-) |
 //! | `PointData/von_mises` | node | `Float64` | von Mises stress (Pa) |
 //! | `PointData/pressure` | node | `Float64` | pressure, positive in compression (Pa) |
+//! | `PointData/temperature` | node | `Float64` | temperature (K), zero without a thermal model |
+//! | `PointData/plastic_strain_rate` | node | `Float64` | equivalent plastic strain rate (1/s) |
+//! | `PointData/damage` | node | `Float64` | Johnson–Cook damage (-), zero without a damage model |
 //! | `PointData/velocity` | node | `Float64` x 3 | full-step velocity `v^n` (m/s) |
 //! | `PointData/body` | node | `Int32` | body index in the scenario |
 //! | `Points/Points` | node | `Float64` x 3 | current position (m) |
@@ -96,10 +99,13 @@ impl ArrayLayout {
 pub const FIELD_DATA: [ArrayLayout; 1] = [ArrayLayout::new("TimeValue", "Float64", 1, 8)];
 
 /// The point data, one tuple per node, in file order.
-pub const POINT_DATA: [ArrayLayout; 5] = [
+pub const POINT_DATA: [ArrayLayout; 8] = [
     ArrayLayout::new("eps_p", "Float64", 1, 8),
     ArrayLayout::new("von_mises", "Float64", 1, 8),
     ArrayLayout::new("pressure", "Float64", 1, 8),
+    ArrayLayout::new("temperature", "Float64", 1, 8),
+    ArrayLayout::new("plastic_strain_rate", "Float64", 1, 8),
+    ArrayLayout::new("damage", "Float64", 1, 8),
     ArrayLayout::new("velocity", "Float64", 3, 8),
     ArrayLayout::new("body", "Int32", 1, 4),
 ];
@@ -356,16 +362,20 @@ fn write_vtu(
     block(w, &FIELD_DATA[0], 1)?;
     w.write_all(&frame.time.to_le_bytes())?;
     // Point data, in the order of POINT_DATA.
-    for (a, values) in POINT_DATA[..3]
-        .iter()
-        .zip([&f.eps_p, &f.von_mises, &f.pressure])
-    {
+    for (a, values) in POINT_DATA[..6].iter().zip([
+        &f.eps_p,
+        &f.von_mises,
+        &f.pressure,
+        &f.temperature,
+        &f.plastic_strain_rate,
+        &f.damage,
+    ]) {
         block(w, a, n)?;
         f64s(w, &values[nodes.clone()])?;
     }
-    block(w, &POINT_DATA[3], n)?;
+    block(w, &POINT_DATA[6], n)?;
     vectors(w, &f.velocity[nodes.clone()])?;
-    block(w, &POINT_DATA[4], n)?;
+    block(w, &POINT_DATA[7], n)?;
     p.body[nodes.clone()]
         .iter()
         .try_for_each(|&b| w.write_all(&(b as i32).to_le_bytes()))?;
@@ -408,11 +418,11 @@ fn vectors(w: &mut impl Write, values: &[glam::DVec3]) -> std::io::Result<()> {
 mod tests {
     use super::*;
 
-    /// A node carries 93 bytes: position, velocity (24 each), three scalars, the body
+    /// A node carries 117 bytes: position, velocity (24 each), six scalars, the body
     /// index, and its vertex cell (connectivity, offset, type).
     #[test]
     fn bytes_per_node_counts_every_array() {
-        assert_eq!(BYTES_PER_NODE, 24 + 24 + 3 * 8 + 4 + 8 + 8 + 1);
+        assert_eq!(BYTES_PER_NODE, 24 + 24 + 6 * 8 + 4 + 8 + 8 + 1);
     }
 
     /// The header declares each block at the sum of the sizes of the blocks before it.

@@ -25,7 +25,8 @@ pub struct EnergyLedger {
 pub struct Energies {
     /// `sum 1/2 m |v^n|^2` with `v^n` the mean of the two half-step velocities.
     pub kinetic: f64,
-    /// `sum V (p^2 / 2K + s:s / 4G)`.
+    /// `sum V (p^2 / 2K + s:s / 4G)`; for a Mie–Grüneisen material its internal energy less
+    /// its plastic work ([`crate::material::Material::stored_energy`]).
     pub elastic: f64,
     /// Plastic work, `sum_steps sum V K(ep) dep`.
     pub plastic: f64,
@@ -103,7 +104,12 @@ impl Simulation {
                 let material = &bodies[p.body[i] as usize].material;
                 (
                     0.5 * p.mass[i] * v.length_squared(),
-                    material.elastic_energy_density(&p.stress[i]) * p.volume[i],
+                    material.stored_energy(
+                        &p.stress[i],
+                        &p.material_state[i],
+                        p.volume[i],
+                        p.plastic_work[i],
+                    ),
                     p.plastic_work[i],
                 )
             })

@@ -42,6 +42,26 @@ pub enum StepError {
         /// The failure.
         cause: crate::shape::SingularMoment,
     },
+    /// A node's material could not complete its stress update (the return map did not
+    /// converge, or the node melted).
+    #[error(
+        "material update failed at step {step} (t = {time:.6e} s) in body '{body}', particle \
+         {particle} (global node {node}): {cause}"
+    )]
+    Material {
+        /// Step number.
+        step: u64,
+        /// Simulated time (s).
+        time: f64,
+        /// Body name.
+        body: String,
+        /// Index within the body.
+        particle: usize,
+        /// Global node index.
+        node: usize,
+        /// The failure.
+        cause: crate::material::MaterialError,
+    },
     /// A node moves faster than [`RUNAWAY_FACTOR`] times the fastest signal of the scenario:
     /// finite, but no longer physics.
     #[error(

@@ -200,7 +200,7 @@ impl Simulation {
         self.timed(Stage::ShapeFunctions, |s| {
             s.build_shape_functions(s.discretisation.unresolved_basis)
         })?;
-        self.timed(Stage::Stress, Self::update_stress);
+        self.timed(Stage::Stress, Self::update_stress)?;
         self.timed(Stage::InternalForce, Self::internal_force);
         self.timed(Stage::Contact, Self::update_contact);
         let dt_previous = self.dt;

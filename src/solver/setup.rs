@@ -37,7 +37,7 @@ impl Simulation {
             particles.push_nodes(
                 &generated.positions,
                 generated.volume,
-                spec.material.density,
+                &spec.material,
                 spec.velocity,
                 b as u32,
             );
@@ -71,7 +71,7 @@ impl Simulation {
             |a, b| scenario.friction_coefficient(a, b),
             scenario.contact,
         );
-        let stabilisation = Stabilisation::new(kind, particles.len());
+        let stabilisation = Stabilisation::new(kind, &particles);
         let mut sim = Self {
             particles,
             bodies,

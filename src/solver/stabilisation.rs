@@ -7,7 +7,8 @@
 use glam::DMat3;
 use rayon::prelude::*;
 
-use crate::integration::stress_points::{self, NodeStressPoints};
+use super::stress::{earliest, NodeFailure};
+use crate::integration::stress_points::{self, NodeStressPoints, StressPoint};
 use crate::integration::{
     row_stabilisation_gradients, stabilisation_reach, stabilisation_weights, GradientOperator,
     IntegrationKind,
@@ -28,15 +29,26 @@ pub struct Stabilisation {
 }
 
 impl Stabilisation {
-    /// The initial (stress-free) state of `nodes` nodes under scheme `kind`.
-    pub fn new(kind: IntegrationKind, nodes: usize) -> Self {
+    /// The initial (stress-free) state of the nodes of `p` under scheme `kind`, each stress
+    /// point in its node's material state.
+    pub fn new(kind: IntegrationKind, p: &Particles) -> Self {
         if !kind.stabilised() {
             return Self::default();
         }
+        let nodes = p.len();
         Self {
             stress: vec![[DMat3::ZERO; 3]; nodes],
             work: vec![0.0; nodes],
-            points: vec![NodeStressPoints::default(); nodes],
+            points: p
+                .material_state
+                .iter()
+                .map(|&state| {
+                    [[StressPoint {
+                        stress: DMat3::ZERO,
+                        state,
+                    }; 2]; 3]
+                })
+                .collect(),
         }
     }
 
@@ -44,7 +56,8 @@ impl Stabilisation {
     /// `velocity_gradient[L]` and its stabilisation gradients, at the reach and weights of its
     /// volume at the start of the step; the work on the stabilisation stresses is
     /// `W_Lk sigma^s_Lk : D^s_Lk dt` with the mid-step stabilisation stress. Nothing to do
-    /// unless stabilised.
+    /// unless stabilised. Returns the lowest node at which a stress point's material update
+    /// failed, if any.
     #[allow(clippy::too_many_arguments)]
     pub fn advance(
         &mut self,
@@ -56,16 +69,16 @@ impl Stabilisation {
         op: &GradientOperator,
         velocity_gradient: &[DMat3],
         dt: f64,
-    ) {
+    ) -> NodeFailure {
         if !kind.stabilised() {
-            return;
+            return None;
         }
         self.stress
             .par_iter_mut()
             .zip(self.work.par_iter_mut())
             .zip(self.points.par_iter_mut())
             .enumerate()
-            .for_each(|(node, ((sigma_s, work), points))| {
+            .map(|(node, ((sigma_s, work), points))| {
                 let row = neighbours.row(node);
                 let range = neighbours.row_range(node);
                 let ls = row_stabilisation_gradients(row, &op.second[range], &p.velocity);
@@ -76,7 +89,10 @@ impl Stabilisation {
                 let material = &bodies[p.body[node] as usize].material;
                 let old = *sigma_s;
                 let l = velocity_gradient[node];
-                *sigma_s = stress_points::advance(material, points, l, ls, reach, dt);
+                *sigma_s = match stress_points::advance(material, points, l, ls, reach, dt) {
+                    Ok(sigma) => sigma,
+                    Err(cause) => return Some((node, cause)),
+                };
                 for (((new, old), lk), wk) in
                     sigma_s.iter().zip(old).zip(ls).zip(weights.to_array())
                 {
@@ -85,6 +101,8 @@ impl Stabilisation {
                     let power: f64 = (0..3).map(|c| mid.col(c).dot(dk.col(c))).sum();
                     *work += wk * power * dt;
                 }
-            });
+                None
+            })
+            .reduce(|| None, earliest)
     }
 }

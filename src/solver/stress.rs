@@ -14,9 +14,10 @@ use glam::DMat3;
 use rayon::prelude::*;
 
 use super::force::viscous_pressure;
-use super::{Comm, Simulation};
+use super::{Comm, Simulation, StepError};
 use crate::integration::{row_gradient, GradientOperator};
 use crate::material::tensor::trace;
+use crate::material::MaterialError;
 use crate::neighbours::NeighbourList;
 use crate::particles::{Body, Particles};
 
@@ -37,7 +38,7 @@ pub struct NodeRates {
 
 impl Simulation {
     /// [`super::Stage::Stress`] over the step `self.dt`.
-    pub(super) fn update_stress(&mut self) {
+    pub(super) fn update_stress(&mut self) -> Result<(), StepError> {
         let dt = self.dt;
         let kind = self.discretisation.integration;
         let n = self.particles.len();
@@ -50,7 +51,7 @@ impl Simulation {
             &mut rates.velocity_gradient,
         );
         // The stress points use the reach and weights of the volume at the start of the step.
-        self.stabilisation.advance(
+        let failed_point = self.stabilisation.advance(
             kind,
             self.discretisation.beta,
             &self.particles,
@@ -62,7 +63,7 @@ impl Simulation {
         );
         let vc = kind.variationally_consistent();
         rates.vc_power.resize(n, 0.0);
-        update_node_stresses(
+        let failed_node = update_node_stresses(
             &mut self.particles,
             &self.bodies,
             &self.neighbours,
@@ -71,6 +72,17 @@ impl Simulation {
             vc.then_some(&mut rates.vc_power[..]),
             dt,
         );
+        if let Some((node, cause)) = earliest(failed_node, failed_point) {
+            let (body, particle) = self.locate(node);
+            return Err(StepError::Material {
+                step: self.step,
+                time: self.time,
+                body: body.to_string(),
+                particle,
+                node,
+                cause,
+            });
+        }
         if self.bulk_viscosity.on() {
             rates.volumetric.resize(n, 0.0);
             rates
@@ -95,6 +107,19 @@ impl Simulation {
         }
         self.comm
             .exchange_stresses(&mut self.particles.stress, &mut self.stabilisation.stress);
+        Ok(())
+    }
+}
+
+/// A failed material update at a node: the node and why.
+pub(super) type NodeFailure = Option<(usize, MaterialError)>;
+
+/// The failure at the lowest node of `a` and `b`, so that the error reported does not
+/// depend on the number of threads.
+pub(super) fn earliest(a: NodeFailure, b: NodeFailure) -> NodeFailure {
+    match (a, b) {
+        (Some(x), Some(y)) => Some(if x.0 <= y.0 { x } else { y }),
+        (x, y) => x.or(y),
     }
 }
 
@@ -117,7 +142,7 @@ fn velocity_gradients(
 /// Every node's stress and material state by its material's update with its velocity
 /// gradient, its plastic work, and its volume `V *= exp(dt tr D)`; with `vc_power`, also the
 /// power of the mid-step stress against the VC correction of the test gradients at the new
-/// volume.
+/// volume. Returns the lowest node whose material update failed, if any.
 fn update_node_stresses(
     p: &mut Particles,
     bodies: &[Body],
@@ -126,21 +151,24 @@ fn update_node_stresses(
     velocity_gradient: &[DMat3],
     vc_power: Option<&mut [f64]>,
     dt: f64,
-) {
+) -> NodeFailure {
     let velocity = &p.velocity;
     let update = |node: usize,
                   stress: &mut DMat3,
                   state: &mut crate::material::MaterialState,
                   volume: &mut f64,
                   work: &mut f64,
-                  body: u32| {
+                  body: u32|
+     -> Result<DMat3, (usize, MaterialError)> {
         let l = velocity_gradient[node];
         let material = &bodies[body as usize].material;
         let stress_before = *stress;
-        let update = material.update_stress(stress, state, l, dt);
+        let update = material
+            .update_stress(stress, state, l, dt)
+            .map_err(|e| (node, e))?;
         *volume *= (dt * trace(&l)).exp();
         *work += update.plastic_work_density * *volume;
-        stress_before
+        Ok(stress_before)
     };
     let nodes = p
         .stress
@@ -151,20 +179,27 @@ fn update_node_stresses(
         .zip(p.body.par_iter())
         .enumerate();
     match vc_power {
-        None => nodes.for_each(|(node, ((((stress, state), volume), work), &body))| {
-            update(node, stress, state, volume, work, body);
-        }),
-        Some(vc_power) => {
-            nodes.zip(vc_power.par_iter_mut()).for_each(
+        None => nodes
+            .map(|(node, ((((stress, state), volume), work), &body))| {
+                update(node, stress, state, volume, work, body).err()
+            })
+            .reduce(|| None, earliest),
+        Some(vc_power) => nodes
+            .zip(vc_power.par_iter_mut())
+            .map(
                 |((node, ((((stress, state), volume), work), &body)), power)| {
-                    let before = update(node, stress, state, volume, work, body);
+                    let before = match update(node, stress, state, volume, work, body) {
+                        Ok(before) => before,
+                        Err(failure) => return Some(failure),
+                    };
                     let range = neighbours.row_range(node);
                     let l = velocity_gradient[node];
                     let l_vc = row_gradient(neighbours.row(node), &op.test[range], velocity) - l;
                     let mid = 0.5 * (before + *stress);
                     *power = *volume * (0..3).map(|c| mid.col(c).dot(l_vc.col(c))).sum::<f64>();
+                    None
                 },
-            );
-        }
+            )
+            .reduce(|| None, earliest),
     }
 }
