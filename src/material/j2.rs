@@ -79,14 +79,22 @@ impl Material {
         let d = 0.5 * (l + l.transpose());
         let w = 0.5 * (l - l.transpose());
         let j_old = state.relative_volume;
-        let j_new = j_old * (dt * trace(&d)).exp();
-        let p_old = pressure(stress);
+        let j_new = if self.tracks_volume() {
+            j_old * (dt * trace(&d)).exp()
+        } else {
+            j_old
+        };
+        let p_old = if self.equation_of_state.from_state() {
+            pressure(stress)
+        } else {
+            0.0
+        };
         let trial = self.elastic_update(stress, w, d, dt);
         state.relative_volume = j_new;
 
         if state.damage >= FAILED {
             let p = self.new_pressure(&trial, state, j_old, j_new, p_old, 0.0);
-            *stress = DMat3::from_diagonal(DVec3::splat(-p.max(0.0)));
+            *stress = failed_stress(p);
             state.plastic_strain_rate = 0.0;
             return Ok(StressUpdate::default());
         }
@@ -94,10 +102,11 @@ impl Material {
         let s_trial = deviatoric(&trial);
         let q_trial = (1.5 * double_dot(&s_trial, &s_trial)).sqrt();
         let rho = self.density / j_new;
-        let (s_new, dep, y_new) = if q_trial <= self.yield_function(state, 0.0, 0.0, q_trial, rho) {
+        let y_elastic = self.yield_function(state, 0.0, dt, q_trial, rho);
+        let (s_new, dep, y_new) = if q_trial <= y_elastic {
             (s_trial, 0.0, q_trial)
         } else {
-            let dep = self.solve_consistency(q_trial, state, dt, rho)?;
+            let dep = self.solve_consistency(q_trial, y_elastic, state, dt, rho)?;
             let y_new = self.yield_function(state, dep, dt, q_trial, rho);
             ((y_new / q_trial) * s_trial, dep, y_new)
         };
@@ -117,28 +126,19 @@ impl Material {
         let p = self.new_pressure(&trial, state, j_old, j_new, p_old, w_dev);
         state.eps_p += dep;
         state.plastic_strain_rate = if dt > 0.0 { dep / dt } else { 0.0 };
-        let s_new = match self.damage {
-            Some(damage) if dep > 0.0 => {
-                let reference = self.strain_rate.map_or(1.0, |r| r.reference_rate);
-                let eps_f = damage.fracture_strain(
-                    -p / y_new,
-                    StrainRate::normalised(reference, state.plastic_strain_rate),
-                    self.thermal
-                        .map_or(0.0, |t| t.homologous(state.temperature)),
-                );
-                state.damage = (state.damage + dep / eps_f).min(FAILED);
-                if state.damage >= FAILED {
-                    *stress = DMat3::from_diagonal(DVec3::splat(-p.max(0.0)));
-                    return Ok(StressUpdate {
-                        plastic_work_density: work,
-                        delta_eps_p: dep,
-                    });
-                }
-                s_new
-            }
-            _ => s_new,
-        };
-        *stress = if dep == 0.0 && !self.equation_of_state.from_state() {
+        if let (Some(damage), true) = (self.damage, dep > 0.0) {
+            let reference = self.strain_rate.map_or(1.0, |r| r.reference_rate);
+            let eps_f = damage.fracture_strain(
+                -p / y_new,
+                StrainRate::normalised(reference, state.plastic_strain_rate),
+                self.thermal
+                    .map_or(0.0, |t| t.homologous(state.temperature)),
+            );
+            state.damage = (state.damage + dep / eps_f).min(FAILED);
+        }
+        *stress = if state.damage >= FAILED {
+            failed_stress(p)
+        } else if dep == 0.0 && !self.equation_of_state.from_state() {
             trial
         } else {
             s_new - DMat3::from_diagonal(DVec3::splat(p))
@@ -147,6 +147,13 @@ impl Material {
             plastic_work_density: work,
             delta_eps_p: dep,
         })
+    }
+
+    /// Whether the material reads the relative volume `J` (for the current density of its
+    /// adiabatic heating, or the compression of its Mie–Grüneisen pressure); the others
+    /// leave it at 1.
+    fn tracks_volume(&self) -> bool {
+        self.thermal.is_some() || self.equation_of_state.from_state()
     }
 
     /// The pressure after the step: the elastic trial's for the linear equation of state;
@@ -186,58 +193,54 @@ impl Material {
         q_trial: f64,
         rho: f64,
     ) -> f64 {
-        let r = match self.strain_rate {
-            Some(rate) if dep > 0.0 => rate.factor(dep / dt),
-            _ => 1.0,
-        };
-        let theta = match self.thermal {
-            None => 1.0,
-            Some(thermal) => {
-                let g3 = 3.0 * self.shear_modulus();
-                let heat = thermal.heating((q_trial - g3 * dep) * dep, rho);
-                thermal.factor(state.temperature + heat)
-            }
-        };
+        let r = self.rate_factor(dep, dt).0;
+        let theta = self.thermal_factor(state, dep, q_trial, rho).0;
         self.flow_stress(state.eps_p + dep) * r * theta
     }
 
-    /// `(Y, dY/d dep)` of [`Self::yield_function`] (its value computed the same way, for
-    /// Newton's slope).
-    fn flow_parts(
-        &self,
-        state: &MaterialState,
-        dep: f64,
-        dt: f64,
-        q_trial: f64,
-        rho: f64,
-    ) -> (f64, f64) {
+    /// `dY / d dep` of [`Self::yield_function`]: `K' R Theta + K R' Theta + K R Theta'`.
+    fn yield_slope(&self, state: &MaterialState, dep: f64, dt: f64, q_trial: f64, rho: f64) -> f64 {
         let ep = state.eps_p + dep;
         let (k, dk) = (self.flow_stress(ep), self.hardening_modulus(ep));
-        let (r, dr) = match self.strain_rate {
+        let (r, dr) = self.rate_factor(dep, dt);
+        let (theta, dtheta) = self.thermal_factor(state, dep, q_trial, rho);
+        dk * r * theta + k * dr * theta + k * r * dtheta
+    }
+
+    /// `(R, dR / d dep)`: the Johnson–Cook rate factor at the step's plastic strain rate
+    /// `dep / dt`; `(1, 0)` without a rate term or before any plastic flow.
+    fn rate_factor(&self, dep: f64, dt: f64) -> (f64, f64) {
+        match self.strain_rate {
             Some(rate) if dep > 0.0 => {
                 let epsdot = dep / dt;
                 (rate.factor(epsdot), rate.slope(epsdot) / dt)
             }
             _ => (1.0, 0.0),
+        }
+    }
+
+    /// `(Theta, dTheta / d dep)`: the thermal softening at the temperature after the step's
+    /// heating, `T(dep) = T_n + beta (q_trial - 3 G dep) dep / (rho c_p)` (module docs);
+    /// `(1, 0)` without a thermal model.
+    fn thermal_factor(
+        &self,
+        state: &MaterialState,
+        dep: f64,
+        q_trial: f64,
+        rho: f64,
+    ) -> (f64, f64) {
+        let Some(thermal) = self.thermal else {
+            return (1.0, 0.0);
         };
-        let (theta, dtheta) = match self.thermal {
-            None => (1.0, 0.0),
-            Some(thermal) => {
-                let g3 = 3.0 * self.shear_modulus();
-                let heat = |x: f64| thermal.heating(x, rho);
-                let t = state.temperature + heat((q_trial - g3 * dep) * dep);
-                let dt_ddep = heat(q_trial - 2.0 * g3 * dep);
-                (thermal.factor(t), thermal.slope(t) * dt_ddep)
-            }
-        };
-        (
-            k * r * theta,
-            dk * r * theta + k * dr * theta + k * r * dtheta,
-        )
+        let g3 = 3.0 * self.shear_modulus();
+        let t = state.temperature + thermal.heating((q_trial - g3 * dep) * dep, rho);
+        let dt_ddep = thermal.heating(q_trial - 2.0 * g3 * dep, rho);
+        (thermal.factor(t), thermal.slope(t) * dt_ddep)
     }
 
     /// Solve the radial-return consistency condition
-    /// `f(dep) = q_trial - 3 G dep - Y(dep) = 0` for `dep > 0`, given `f(0) > 0`.
+    /// `f(dep) = q_trial - 3 G dep - Y(dep) = 0` for `dep > 0`, given `f(0) > 0`
+    /// (`y_elastic = Y(0)`).
     ///
     /// Newton iteration with the analytic slope, started from the perfectly plastic guess
     /// `dep_0 = (q_trial - Y(0)) / (3G)` and safeguarded by a bracket `[lo, hi]` with
@@ -249,6 +252,7 @@ impl Material {
     fn solve_consistency(
         &self,
         q_trial: f64,
+        y_elastic: f64,
         state: &MaterialState,
         dt: f64,
         rho: f64,
@@ -258,7 +262,7 @@ impl Material {
             |dep: f64| q_trial - g3 * dep - self.yield_function(state, dep, dt, q_trial, rho);
         let tol = CONSISTENCY_TOL * self.yield_stress;
 
-        let mut dep = (q_trial - self.yield_function(state, 0.0, dt, q_trial, rho)) / g3;
+        let mut dep = (q_trial - y_elastic) / g3;
         let mut f = residual(dep);
         let (mut lo, mut hi) = if f <= 0.0 {
             (0.0, dep)
@@ -277,7 +281,7 @@ impl Material {
             if hi - lo <= f64::EPSILON * hi {
                 return Ok(dep);
             }
-            let slope = -g3 - self.flow_parts(state, dep, dt, q_trial, rho).1;
+            let slope = -g3 - self.yield_slope(state, dep, dt, q_trial, rho);
             let newton = dep - f / slope;
             dep = if iter < MAX_NEWTON_ITER && newton > lo && newton < hi {
                 newton
@@ -291,4 +295,9 @@ impl Material {
             residual: f,
         })
     }
+}
+
+/// The stress of a failed node: its pressure in compression only, no deviator.
+fn failed_stress(p: f64) -> DMat3 {
+    DMat3::from_diagonal(DVec3::splat(-p.max(0.0)))
 }

@@ -75,7 +75,8 @@ pub struct MaterialState {
     /// Specific internal energy `e` (J/kg) of the Mie–Grüneisen equation of state; zero for
     /// the linear one.
     pub internal_energy: f64,
-    /// Relative volume `J = V / V0` (-).
+    /// Relative volume `J = V / V0` (-), tracked by the materials that read it (adiabatic
+    /// heating, Mie–Grüneisen); 1 for the others.
     pub relative_volume: f64,
 }
 
