@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Check slrkpm's recordings with real clients, as a user would read them:
 #   - the MCAP file with the PyPI `mcap` reader (+ `mcap-ros2-support`) and `rerun mcap check`;
+#   - the MCAP file and history.csv of a run killed with SIGKILL, read up to the cut;
 #   - the README's Python example, run as written;
 #   - an `.rrd` file with `rerun rrd verify`, and every metric and energy in it by name;
 #   - the VTK files (`--vtk`) of a two-body run with VTK's own XML reader (PyPI `vtk`), equal
@@ -55,6 +56,39 @@ missing = [w for w in wanted if w not in printed]
 if missing:
     sys.exit(f"not in the .rrd: {', '.join(missing)}")
 print(f"rrd: all {len(wanted)} metric and energy series present")
+PY
+
+echo "== a run killed with SIGKILL: the rows and frames already written read"
+"$bin" run scenarios/taylor_bar_coarse.ron --set end_time=3e-6 --set output_interval=0.25e-6 \
+    --threads 1 --quiet --out "$work/killed" >/dev/null 2>&1 &
+victim=$!
+for _ in $(seq 1200); do
+    [[ -f $work/killed/history.csv ]] && (($(wc -l <"$work/killed/history.csv") > 4)) && break
+    kill -0 "$victim" 2>/dev/null || { echo "the run ended before it was killed" >&2; exit 1; }
+    sleep 0.1
+done
+kill -KILL "$victim"
+wait "$victim" 2>/dev/null || true
+# The PyPI reader, reading the file front to back as a stream, in file order (sorting by log
+# time would read to the end first): every message of every whole chunk, then the error at
+# the chunk the kill cut short (or at the missing summary section).
+"$py" - "$work/killed/particles.mcap" "$work/killed/history.csv" <<'PY'
+import json, sys
+from mcap.reader import NonSeekingReader
+rows = [float(line.split(",")[0]) for line in open(sys.argv[2]).read().splitlines()[1:]]
+times, error = [], None
+with open(sys.argv[1], "rb") as f:
+    try:
+        for _, channel, message in NonSeekingReader(f).iter_messages(log_time_order=False):
+            if channel.topic == "/energies":
+                times.append(json.loads(message.data)["time"])
+    except Exception as e:  # the cut: the reader's own error for a partial record
+        error = type(e).__name__
+if not (len(rows) - 1 <= len(times) <= len(rows)):
+    sys.exit(f"{len(times)} frames read for {len(rows)} history rows")
+if any(abs(t - r) > 1e-9 * max(abs(r), 1e-12) for t, r in zip(times, rows)):
+    sys.exit("the frames read are not the steps of the history rows")
+print(f"killed run: {len(rows)} whole history rows, {len(times)} MCAP frames read ({error or 'no error'} at the cut)")
 PY
 
 echo "== VTK files of a two-body run, read by VTK"

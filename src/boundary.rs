@@ -6,6 +6,7 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use crate::particles::{Body, Particles};
+use crate::scatter::sums;
 
 /// A kinematic boundary.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -34,11 +35,13 @@ impl Boundary {
     /// The constraint applies the impulse `J = m (v_after - v_before)`; its work over the
     /// step is `J . v^n` with the full-step velocity `v^n = (v^{n-1/2} + v_after) / 2`
     /// (the same velocity the kinetic energy uses), so a node held at rest costs nothing and
-    /// a node stopped from `v` costs `m v^2 / 2`. Minus that work is what is absorbed.
+    /// a node stopped from `v` costs `m v^2 / 2`. Minus that work is what is absorbed,
+    /// summed in a fixed order ([`sums`]).
     pub fn constrain(&self, p: &mut Particles, bodies: &[Body], dt: f64) -> f64 {
         let Boundary::RigidPlane { point, normal } = *self;
         let held = |b: u32| !bodies[b as usize].rigid();
-        p.velocity
+        let work: Vec<f64> = p
+            .velocity
             .par_iter_mut()
             .zip(p.previous_velocity.par_iter())
             .zip(p.position.par_iter())
@@ -60,6 +63,7 @@ impl Boundary {
                     0.0
                 }
             })
-            .sum::<f64>()
+            .collect();
+        sums(work.len(), |i| [work[i]])[0]
     }
 }

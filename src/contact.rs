@@ -137,7 +137,7 @@ impl Default for ContactSettings {
 /// The tangent of a node's contact layer in the current state (module docs, step 7): the
 /// pressure's modulus while the layer is in compression and the traction's `2G` while it
 /// sticks, zero otherwise.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
 struct LayerTangent {
     /// `K` if `p > 0`, else 0 (Pa).
     bulk: f64,
@@ -146,7 +146,7 @@ struct LayerTangent {
 }
 
 /// The state of kernel contact: contact rows, normals, contact stresses and forces.
-#[derive(Clone, Debug, Default)]
+#[derive(Clone, Debug, Default, Serialize, Deserialize)]
 pub struct KernelContact {
     /// Coulomb coefficient of each pair of bodies, `friction[a * bodies + b]`.
     friction: Vec<f64>,
@@ -270,7 +270,7 @@ fn bounding_box(points: &[DVec3]) -> (DVec3, DVec3) {
 /// body). So the contact rows, the overlaps and the level-set sums filtered from them by
 /// distance are those of a search in the present configuration, term by term in the same
 /// order, and the results are bitwise the same.
-#[derive(Clone, Debug, Default)]
+#[derive(Clone, Debug, Default, Serialize, Deserialize)]
 struct ContactCandidates {
     /// Candidate nodes, ascending.
     nodes: Vec<u32>,

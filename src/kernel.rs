@@ -18,7 +18,7 @@ pub enum KernelKind {
 }
 
 /// A kernel with spherical support of radius `radius`.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Kernel {
     /// Which B-spline.
     pub kind: KernelKind,

@@ -25,8 +25,9 @@
 //!
 //! Around the loop: scenarios in RON ([`scenario`]), particle lattices ([`geometry`]),
 //! struct-of-arrays state ([`particles`]), the driver ([`run`]) that hands the recorded
-//! steps to the recorders ([`record`]: `summary.json`, `history.csv`, MCAP, Rerun, VTK),
-//! and the plots of a finished run ([`plot`]).
+//! steps to the recorders ([`record`]: `summary.json`, `history.csv`, MCAP, Rerun, VTK)
+//! and writes the checkpoints a run resumes from ([`checkpoint`]), and the plots of a
+//! finished run ([`plot`]).
 
 pub mod scenario;
 
@@ -48,6 +49,7 @@ pub mod contact;
 pub mod scatter;
 pub mod solver;
 
+pub mod checkpoint;
 pub mod metrics;
 pub mod record;
 pub mod report;

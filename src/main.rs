@@ -1,4 +1,4 @@
-//! `slrkpm`: run or check an SL-RKPM scenario, or plot a finished run.
+//! `slrkpm`: run, resume or check an SL-RKPM scenario, or plot a finished run.
 
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -6,10 +6,16 @@ use std::process::ExitCode;
 use anyhow::Context;
 use clap::{Parser, Subcommand};
 
+use std::sync::atomic::{AtomicBool, AtomicUsize};
+use std::sync::Arc;
+
+use signal_hook::consts::{SIGINT, SIGTERM};
+use slrkpm::checkpoint::{self, ScenarioSource};
 use slrkpm::geometry;
 use slrkpm::plot::plot;
 use slrkpm::record::{self, ColorBy, RecordOptions, DEFAULT_RERUN_URL};
-use slrkpm::run::{run_recorded, RunError};
+use slrkpm::report::{signal_name, Summary, COMMIT, VERSION};
+use slrkpm::run::{run_controlled, CheckpointPolicy, Resume, RunControl};
 use slrkpm::scenario;
 use slrkpm::solver::{estimated_memory_bytes, Simulation};
 
@@ -24,48 +30,30 @@ struct Cli {
 #[derive(Subcommand, Debug)]
 enum Command {
     /// Run a scenario to its end time; write summary.json, history.csv and an MCAP
-    /// recording, VTK files and a Rerun stream if asked.
+    /// recording, VTK files and a Rerun stream if asked. Ctrl-C (SIGINT) or SIGTERM stops
+    /// it after the step in progress with a checkpoint to resume from; a second signal
+    /// ends it at once.
     Run {
         /// Scenario file (RON).
         file: PathBuf,
-        /// Output directory [default: out/<scenario name>].
-        #[arg(long)]
-        out: Option<PathBuf>,
         /// Override a scalar of the scenario, e.g. `--set bodies[bar].velocity.z=-300`
         /// (repeatable; the path syntax is in docs/scenarios.md).
         #[arg(long = "set", value_name = "PATH=VALUE")]
         overrides: Vec<String>,
-        /// Rayon threads [default: all cores].
-        #[arg(long)]
-        threads: Option<usize>,
-        /// No progress bar.
-        #[arg(long)]
-        quiet: bool,
-        /// MCAP recording of particle frames, metrics and energies [default: <out>/particles.mcap].
-        #[arg(long, value_name = "FILE", conflicts_with = "no_mcap")]
-        mcap: Option<PathBuf>,
-        /// Write no MCAP recording.
-        #[arg(long)]
-        no_mcap: bool,
-        /// Stream live to a running Rerun viewer (at the default address unless --rerun-url).
-        #[arg(long)]
-        rerun: bool,
-        /// Address of the Rerun viewer to stream to (implies --rerun).
-        #[arg(long, value_name = "URL")]
-        rerun_url: Option<String>,
-        /// Save a Rerun recording (.rrd) to this file.
-        #[arg(long, value_name = "FILE")]
-        rrd: Option<PathBuf>,
-        /// Field that colours the particles in Rerun.
-        #[arg(long, value_enum, default_value_t = ColorBy::Eps)]
-        color_by: ColorBy,
-        /// Write VTK files into this directory (created if missing): one `.vtu` per body and
-        /// recorded step and a `.pvd` collection of them with their times, for ParaView.
-        #[arg(long, value_name = "DIR")]
-        vtk: Option<PathBuf>,
-        /// After the run, write the plots of `slrkpm plot` into the output directory.
-        #[arg(long)]
-        plot: bool,
+        #[command(flatten)]
+        outputs: Outputs,
+    },
+    /// Continue a run from a checkpoint, bitwise as if it had never stopped. The outputs
+    /// are new files in --out; its history.csv holds the rows before the checkpoint too.
+    Resume {
+        /// Checkpoint file (`checkpoint-<step>.slrkpm` in a run's output directory).
+        checkpoint: PathBuf,
+        /// Change `end_time` or `output_interval` (repeatable); nothing else can change
+        /// on resume.
+        #[arg(long = "set", value_name = "PATH=VALUE")]
+        overrides: Vec<String>,
+        #[command(flatten)]
+        outputs: Outputs,
     },
     /// Write PNG plots of a finished run: height, radius and energies against time, and
     /// the final profile and plastic-strain section of each cylindrical body.
@@ -86,9 +74,56 @@ enum Command {
     },
 }
 
+/// What a run writes and how it runs: the options `run` and `resume` share.
+#[derive(clap::Args, Debug)]
+struct Outputs {
+    /// Output directory [default: out/<scenario name>; for resume,
+    /// <checkpoint's directory>/resumed-<step>].
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Rayon threads [default: all cores].
+    #[arg(long)]
+    threads: Option<usize>,
+    /// No progress bar.
+    #[arg(long)]
+    quiet: bool,
+    /// MCAP recording of particle frames, metrics and energies [default: <out>/particles.mcap].
+    #[arg(long, value_name = "FILE", conflicts_with = "no_mcap")]
+    mcap: Option<PathBuf>,
+    /// Write no MCAP recording.
+    #[arg(long)]
+    no_mcap: bool,
+    /// Stream live to a running Rerun viewer (at the default address unless --rerun-url).
+    #[arg(long)]
+    rerun: bool,
+    /// Address of the Rerun viewer to stream to (implies --rerun).
+    #[arg(long, value_name = "URL")]
+    rerun_url: Option<String>,
+    /// Save a Rerun recording (.rrd) to this file.
+    #[arg(long, value_name = "FILE")]
+    rrd: Option<PathBuf>,
+    /// Field that colours the particles in Rerun.
+    #[arg(long, value_enum, default_value_t = ColorBy::Eps)]
+    color_by: ColorBy,
+    /// Write VTK files into this directory (created if missing): one `.vtu` per body and
+    /// recorded step and a `.pvd` collection of them with their times, for ParaView.
+    #[arg(long, value_name = "DIR")]
+    vtk: Option<PathBuf>,
+    /// After the run, write the plots of `slrkpm plot` into the output directory.
+    #[arg(long)]
+    plot: bool,
+    /// Write a checkpoint into the output directory every this many simulated seconds
+    /// (the last two are kept).
+    #[arg(long, value_name = "SECONDS")]
+    checkpoint_every: Option<f64>,
+    /// Write a checkpoint every this many wall-clock seconds (the last two are kept).
+    #[arg(long, value_name = "SECONDS")]
+    checkpoint_every_wall: Option<f64>,
+}
+
 fn main() -> ExitCode {
     match real_main() {
-        Ok(()) => ExitCode::SUCCESS,
+        Ok(code) => code,
         Err(e) => {
             eprintln!("error: {e:#}");
             ExitCode::FAILURE
@@ -96,123 +131,82 @@ fn main() -> ExitCode {
     }
 }
 
-fn real_main() -> anyhow::Result<()> {
+fn real_main() -> anyhow::Result<ExitCode> {
     let cli = Cli::parse();
     match cli.command {
         Command::Run {
             file,
-            out,
             overrides,
-            threads,
-            quiet,
-            mcap,
-            no_mcap,
-            rerun,
-            rerun_url,
-            rrd,
-            color_by,
-            vtk,
-            plot: plot_after,
+            outputs,
         } => {
-            if let Some(n) = threads {
-                rayon::ThreadPoolBuilder::new()
-                    .num_threads(n)
-                    .build_global()
-                    .context("cannot set up the thread pool")?;
-            }
-            let scenario = scenario::load(&file, &overrides)?;
+            set_threads(outputs.threads)?;
+            let text = scenario::read_text(&file)?;
+            let scenario = scenario::parse_str(&text, &file.display().to_string(), &overrides)?;
             check_memory(&file, &scenario)?;
             // The initial neighbour rows and shape functions are rebuilt by the first step;
             // the check leaves the state as it found it.
             let mut sim = Simulation::new(&scenario);
             check_discretisation(&file, &mut sim)?;
-            let out = out.unwrap_or_else(|| PathBuf::from("out").join(file_name(&scenario.name)));
-            prepare_output_dir(&out)?;
-            let mcap = (!no_mcap).then(|| mcap.unwrap_or_else(|| out.join("particles.mcap")));
-            let options = RecordOptions {
-                out_dir: Some(out.clone()),
-                mcap: mcap.clone(),
-                rerun_url: rerun_url.or_else(|| rerun.then(|| DEFAULT_RERUN_URL.to_string())),
-                rrd,
-                color_by,
-                vtk,
+            let out = outputs
+                .out
+                .clone()
+                .unwrap_or_else(|| PathBuf::from("out").join(file_name(&scenario.name)));
+            let source = ScenarioSource {
+                file: file.display().to_string(),
+                text,
+                overrides,
             };
-            let mut recorders = record::open(&options, &scenario.name, &sim.bodies)?;
-            match run_recorded(sim, &scenario, quiet, &mut recorders) {
-                Ok(result) => {
-                    let s = &result.summary;
-                    println!(
-                        "{}: {} nodes, {} steps to t = {:.3e} s in {:.1} s ({:.3e} node-steps/s on {} threads)",
-                        s.scenario, s.nodes, s.steps, s.simulated_time, s.wall_seconds,
-                        s.node_steps_per_second, s.threads
+            execute(sim, &scenario, source, &out, &outputs, None)
+        }
+        Command::Resume {
+            checkpoint: path,
+            overrides,
+            outputs,
+        } => {
+            set_threads(outputs.threads)?;
+            let saved = checkpoint::read(&path)?;
+            if saved.commit != COMMIT || saved.program_version != VERSION {
+                eprintln!(
+                    "warning: {} was written by slrkpm {} ({}), this is {VERSION} ({COMMIT}): \
+                     the resumed run is bitwise the uninterrupted one only with the same \
+                     program",
+                    path.display(),
+                    saved.program_version,
+                    saved.commit
+                );
+            }
+            for spec in &overrides {
+                let field = spec.split('=').next().unwrap_or_default().trim();
+                if !RESUMABLE_FIELDS.contains(&field) {
+                    anyhow::bail!(
+                        "{}: --set {spec}: `{field}` cannot change on resume (the checkpoint \
+                         holds the state of the scenario as it was); only {} can",
+                        path.display(),
+                        RESUMABLE_FIELDS.join(" and ")
                     );
-                    for (body, m) in &s.metrics {
-                        println!(
-                            "  {body}: height {:.4} cm, impact-face radius {:.4} cm",
-                            m.height_cm, m.radius_cm
-                        );
-                    }
-                    if let Some(p) = &s.penetration {
-                        if p.perforated {
-                            println!(
-                                "  {} through {}: perforated, residual velocity {:.1} m/s{}",
-                                p.projectile,
-                                p.target,
-                                p.residual_velocity_m_s,
-                                p.cavity_expansion_residual_velocity_m_s
-                                    .map(|v| format!(
-                                        " (thick-target cavity expansion over the \
-                                         thickness, rigid: {v:.1} m/s)"
-                                    ))
-                                    .unwrap_or_default()
-                            );
-                        } else {
-                            println!(
-                                "  {} into {}: depth {:.2} mm{}, residual velocity {:.1} m/s",
-                                p.projectile,
-                                p.target,
-                                1e3 * p.depth_m,
-                                match (
-                                    p.depth_over_diameter,
-                                    p.cavity_expansion_depth_over_diameter
-                                ) {
-                                    (Some(d), Some(c)) => {
-                                        format!(" (P/D {d:.3}; cavity expansion, rigid: {c:.3})")
-                                    }
-                                    _ => String::new(),
-                                },
-                                p.residual_velocity_m_s
-                            );
-                        }
-                    }
-                    println!(
-                        "  energy balance error {:.3} % of initial kinetic (wall took {:.1} %{})",
-                        100.0 * s.energy.relative_error,
-                        100.0 * s.energy.wall_share,
-                        if s.energy.vc_correction_share == 0.0 {
-                            String::new()
-                        } else {
-                            format!(
-                                ", VC correction {:.3} %",
-                                100.0 * s.energy.vc_correction_share
-                            )
-                        }
-                    );
-                    if let Some(warning) = s.energy.warning() {
-                        eprintln!("warning: {warning}");
-                    }
-                    println!("  wrote {}", out.display());
-                    if plot_after {
-                        for png in plot(&out, mcap.as_deref())? {
-                            println!("  plotted {}", png.display());
-                        }
-                    }
-                    Ok(())
-                }
-                Err(e @ (RunError::Step { .. } | RunError::Record { .. })) => {
-                    Err(anyhow::anyhow!("{e} (summary so far in {})", out.display()))
                 }
             }
+            let mut source = saved.scenario;
+            source.overrides.extend(overrides);
+            let scenario = scenario::parse_str(&source.text, &source.file, &source.overrides)
+                .with_context(|| format!("{}: the scenario it holds", path.display()))?;
+            check_memory(Path::new(&source.file), &scenario)?;
+            let mut sim = Simulation::new(&scenario);
+            let (step, time) = (saved.state.step, saved.state.time);
+            sim.restore(saved.state)
+                .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+            let out = outputs.out.clone().unwrap_or_else(|| {
+                path.parent()
+                    .unwrap_or(Path::new("."))
+                    .join(format!("resumed-{step}"))
+            });
+            let resume = Resume {
+                checkpoint: path,
+                progress: saved.progress,
+                step,
+                time,
+            };
+            execute(sim, &scenario, source, &out, &outputs, Some(resume))
         }
         Command::Plot { dir, mcap } => {
             let mcap = mcap.unwrap_or_else(|| dir.join("particles.mcap"));
@@ -226,7 +220,7 @@ fn real_main() -> anyhow::Result<()> {
             for png in plot(&dir, mcap.as_deref())? {
                 println!("wrote {}", png.display());
             }
-            Ok(())
+            Ok(ExitCode::SUCCESS)
         }
         Command::Check { file, overrides } => {
             let scenario = scenario::load(&file, &overrides)?;
@@ -248,8 +242,188 @@ fn real_main() -> anyhow::Result<()> {
                 "  estimated memory: {:.1} MiB",
                 sim.estimated_memory_bytes() / (1u64 << 20) as f64
             );
-            Ok(())
+            Ok(ExitCode::SUCCESS)
         }
+    }
+}
+
+/// The scenario fields `slrkpm resume --set` may change: they decide when the run stops and
+/// what it records, not what a step computes.
+const RESUMABLE_FIELDS: [&str; 2] = ["end_time", "output_interval"];
+
+/// Use `threads` rayon threads, if given.
+fn set_threads(threads: Option<usize>) -> anyhow::Result<()> {
+    if let Some(n) = threads {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(n)
+            .build_global()
+            .context("cannot set up the thread pool")?;
+    }
+    Ok(())
+}
+
+/// The stop request SIGINT and SIGTERM set (their signal number), for the time loop to
+/// end the run after the step in progress; a second one of either ends the process at once
+/// with the shell's code for the signal (128 + its number).
+fn stop_on_signals() -> anyhow::Result<Arc<AtomicUsize>> {
+    let stop = Arc::new(AtomicUsize::new(0));
+    let asked = Arc::new(AtomicBool::new(false));
+    for signal in [SIGINT, SIGTERM] {
+        // Handlers run in the order registered: the exit only fires once `asked` is set.
+        signal_hook::flag::register_conditional_shutdown(signal, 128 + signal, asked.clone())
+            .and_then(|_| signal_hook::flag::register_usize(signal, stop.clone(), signal as usize))
+            .and_then(|_| signal_hook::flag::register(signal, asked.clone()))
+            .context("cannot install the signal handlers")?;
+    }
+    Ok(stop)
+}
+
+/// Run (or resume) `sim` of `scenario` into `out` with `outputs`' recorders and checkpoints,
+/// stopping on SIGINT or SIGTERM, and print the results.
+fn execute(
+    sim: Simulation,
+    scenario: &scenario::Scenario,
+    source: ScenarioSource,
+    out: &Path,
+    outputs: &Outputs,
+    resume: Option<Resume>,
+) -> anyhow::Result<ExitCode> {
+    for (flag, value) in [
+        ("--checkpoint-every", outputs.checkpoint_every),
+        ("--checkpoint-every-wall", outputs.checkpoint_every_wall),
+    ] {
+        if value.is_some_and(|v| !(v.is_finite() && v > 0.0)) {
+            anyhow::bail!("{flag}: must be a positive number of seconds");
+        }
+    }
+    prepare_output_dir(out)?;
+    let mcap = (!outputs.no_mcap).then(|| {
+        outputs
+            .mcap
+            .clone()
+            .unwrap_or_else(|| out.join("particles.mcap"))
+    });
+    let options = RecordOptions {
+        out_dir: Some(out.to_path_buf()),
+        mcap: mcap.clone(),
+        rerun_url: outputs
+            .rerun_url
+            .clone()
+            .or_else(|| outputs.rerun.then(|| DEFAULT_RERUN_URL.to_string())),
+        rrd: outputs.rrd.clone(),
+        color_by: outputs.color_by,
+        vtk: outputs.vtk.clone(),
+    };
+    let mut recorders = record::open(&options, &scenario.name, &sim.bodies)?;
+    let control = RunControl {
+        stop: Some(stop_on_signals()?),
+        checkpoints: Some(CheckpointPolicy {
+            dir: out.to_path_buf(),
+            every: outputs.checkpoint_every,
+            every_wall: outputs.checkpoint_every_wall,
+            scenario: source,
+        }),
+        resume,
+    };
+    let result = match run_controlled(sim, scenario, outputs.quiet, &control, &mut recorders) {
+        Ok(result) => result,
+        Err(e) => anyhow::bail!("{e} (summary so far in {})", out.display()),
+    };
+    let s = &result.summary;
+    if let Some(signal) = result.stopped_by {
+        eprintln!(
+            "{}: stopped by {} at t = {:.4e} s after {} steps; summary and recordings up to \
+             here in {}",
+            s.scenario,
+            signal_name(signal),
+            s.simulated_time,
+            s.steps,
+            out.display()
+        );
+        if let Some(c) = &result.checkpoint {
+            eprintln!(
+                "  checkpoint {}; continue with `slrkpm resume {}`",
+                c.display(),
+                c.display()
+            );
+        }
+        return Ok(ExitCode::from(128 + signal as u8));
+    }
+    print_results(s);
+    println!("  wrote {}", out.display());
+    if outputs.plot {
+        for png in plot(out, mcap.as_deref())? {
+            println!("  plotted {}", png.display());
+        }
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+/// The results of a completed run on stdout (and the energy warning on stderr).
+fn print_results(s: &Summary) {
+    println!(
+        "{}: {} nodes, {} steps to t = {:.3e} s in {:.1} s ({:.3e} node-steps/s on {} threads)",
+        s.scenario,
+        s.nodes,
+        s.steps,
+        s.simulated_time,
+        s.wall_seconds,
+        s.node_steps_per_second,
+        s.threads
+    );
+    for (body, m) in &s.metrics {
+        println!(
+            "  {body}: height {:.4} cm, impact-face radius {:.4} cm",
+            m.height_cm, m.radius_cm
+        );
+    }
+    if let Some(p) = &s.penetration {
+        if p.perforated {
+            println!(
+                "  {} through {}: perforated, residual velocity {:.1} m/s{}",
+                p.projectile,
+                p.target,
+                p.residual_velocity_m_s,
+                p.cavity_expansion_residual_velocity_m_s
+                    .map(|v| format!(
+                        " (thick-target cavity expansion over the thickness, rigid: {v:.1} m/s)"
+                    ))
+                    .unwrap_or_default()
+            );
+        } else {
+            println!(
+                "  {} into {}: depth {:.2} mm{}, residual velocity {:.1} m/s",
+                p.projectile,
+                p.target,
+                1e3 * p.depth_m,
+                match (
+                    p.depth_over_diameter,
+                    p.cavity_expansion_depth_over_diameter
+                ) {
+                    (Some(d), Some(c)) => {
+                        format!(" (P/D {d:.3}; cavity expansion, rigid: {c:.3})")
+                    }
+                    _ => String::new(),
+                },
+                p.residual_velocity_m_s
+            );
+        }
+    }
+    println!(
+        "  energy balance error {:.3} % of initial kinetic (wall took {:.1} %{})",
+        100.0 * s.energy.relative_error,
+        100.0 * s.energy.wall_share,
+        if s.energy.vc_correction_share == 0.0 {
+            String::new()
+        } else {
+            format!(
+                ", VC correction {:.3} %",
+                100.0 * s.energy.vc_correction_share
+            )
+        }
+    );
+    if let Some(warning) = s.energy.warning() {
+        eprintln!("warning: {warning}");
     }
 }
 

@@ -26,7 +26,7 @@ use rayon::prelude::*;
 /// Compressed sparse row neighbour lists: the neighbours of node `i` are
 /// `indices[offsets[i]..offsets[i + 1]]`. Per-pair data (shape-function gradients) is
 /// stored in arrays aligned with `indices`.
-#[derive(Clone, Debug, Default, PartialEq)]
+#[derive(Clone, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct NeighbourList {
     /// Row starts; `offsets.len() == nodes + 1`.
     pub offsets: Vec<usize>,
@@ -199,7 +199,7 @@ pub fn largest_move(now: &[DVec3], then: &[DVec3]) -> f64 {
 }
 
 /// Exact fixed-radius lists each step, filtered from k-d tree candidate lists with a skin.
-#[derive(Clone, Debug, Default)]
+#[derive(Clone, Debug, Default, serde::Serialize, serde::Deserialize)]
 pub struct VerletSearch {
     /// Candidate rows at radius `radius + skin` about the reference positions.
     candidates: NeighbourList,

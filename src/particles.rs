@@ -34,7 +34,7 @@ impl Motion {
 
 /// The state of every node of every body. Body `b` owns the index range
 /// `bodies[b].nodes`; all vectors have one entry per node.
-#[derive(Clone, Debug, Default)]
+#[derive(Clone, Debug, Default, Serialize, Deserialize)]
 pub struct Particles {
     /// Current position `x_I` (m).
     pub position: Vec<DVec3>,

@@ -4,7 +4,7 @@
 
 use std::collections::BTreeMap;
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use crate::integration::IntegrationKind;
 use crate::metrics::CylinderMetrics;
@@ -46,10 +46,33 @@ pub enum Status {
     Completed,
     /// The physics or a recorder stopped it ([`Summary::error`] says why).
     Failed,
+    /// A stop request (SIGINT, SIGTERM) ended it after a step, with a checkpoint
+    /// ([`Summary::checkpoint`]) to resume from.
+    Interrupted,
+}
+
+/// The name of signal `signal` (`SIGINT`, `SIGTERM`; else `signal N`).
+pub fn signal_name(signal: i32) -> String {
+    match signal {
+        2 => "SIGINT".into(),
+        15 => "SIGTERM".into(),
+        n => format!("signal {n}"),
+    }
+}
+
+/// The checkpoint a resumed run continued from (`summary.json`).
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct ResumedFrom {
+    /// The checkpoint file.
+    pub checkpoint: String,
+    /// Its step.
+    pub step: u64,
+    /// Its simulated time (s).
+    pub time: f64,
 }
 
 /// One row of `history.csv`.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct HistoryRow {
     /// Simulated time (s).
     pub time: f64,
@@ -71,7 +94,7 @@ pub struct HistoryRow {
 /// The largest temperature, equivalent plastic strain rate and damage over the nodes of a
 /// recorded step (`history.csv`), or over the run (`summary.json`); zero where the
 /// materials have no thermal or damage model.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct MaterialMaxima {
     /// Temperature (K).
     pub temperature_k: f64,
@@ -208,6 +231,13 @@ pub struct Summary {
     pub status: Status,
     /// The error that stopped the run, if any.
     pub error: Option<String>,
+    /// The signal whose stop request ended the run, if one did (status `interrupted`).
+    pub stopped_by: Option<String>,
+    /// The last checkpoint the run wrote, if any (resume with `slrkpm resume FILE`).
+    pub checkpoint: Option<String>,
+    /// The checkpoint this run continued, if it was resumed; its `history.csv` holds the
+    /// rows before it too.
+    pub resumed_from: Option<ResumedFrom>,
     /// Total nodes.
     pub nodes: usize,
     /// Nodes per body.

@@ -1,19 +1,23 @@
 //! Running a scenario to its end time: the time loop, progress, and the recorded steps
 //! handed to the recorders ([`crate::record`]) (DESIGN.md §1).
 
-use std::path::PathBuf;
+use std::collections::VecDeque;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::Arc;
 use std::time::Instant;
 
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 
+use crate::checkpoint::{self, Checkpoint, CheckpointError, RunProgress, ScenarioSource};
 use crate::geometry;
 use crate::geometry::Shape;
 use crate::metrics::{cylinder_metrics, CavityExpansion, PenetrationProbe};
 use crate::record::summary::SummaryRecorder;
 use crate::record::{Frame, RecordError, Recorder, Recorders};
 use crate::report::{
-    utc_timestamp, EnergyBalance, HistoryRow, MaterialMaxima, PenetrationSummary, Status, Summary,
-    COMMIT, VERSION,
+    signal_name, utc_timestamp, EnergyBalance, HistoryRow, MaterialMaxima, PenetrationSummary,
+    ResumedFrom, Status, Summary, COMMIT, VERSION,
 };
 use crate::scenario::Scenario;
 use crate::solver::{Simulation, StepError};
@@ -48,6 +52,15 @@ pub enum RunError {
         /// Summary up to the failure.
         summary: Box<Summary>,
     },
+    /// A checkpoint could not be written; the run stopped there (the checkpoints written
+    /// before stay).
+    #[error("checkpoint {error}")]
+    Checkpoint {
+        /// What failed.
+        error: CheckpointError,
+        /// Summary up to the failure.
+        summary: Box<Summary>,
+    },
 }
 
 /// The result of a completed run.
@@ -57,6 +70,13 @@ pub struct RunResult {
     pub summary: Summary,
     /// What went into `history.csv`.
     pub history: Vec<HistoryRow>,
+    /// The signal number of the stop request that ended the run early, if one did
+    /// ([`RunControl::stop`]).
+    pub stopped_by: Option<i32>,
+    /// The last checkpoint written, if any.
+    pub checkpoint: Option<PathBuf>,
+    /// The simulation as the run left it.
+    pub simulation: Simulation,
 }
 
 /// Run `scenario` to its end time.
@@ -83,20 +103,88 @@ pub fn run_simulation(
 /// interval and at the last step to `recorder`, and the summary to its `finish`. A
 /// recorder that fails stops the run.
 pub fn run_recorded(
-    mut sim: Simulation,
+    sim: Simulation,
     scenario: &Scenario,
     quiet: bool,
     recorder: &mut dyn Recorder,
 ) -> Result<RunResult, RunError> {
-    let mut history = Vec::new();
+    run_controlled(sim, scenario, quiet, &RunControl::default(), recorder)
+}
+
+/// What the time loop does beside stepping to the end time: stop when asked, write
+/// checkpoints, continue from one.
+#[derive(Clone, Debug, Default)]
+pub struct RunControl {
+    /// A stop request: a signal number (`SIGINT` 2, `SIGTERM` 15) stored here by a signal
+    /// handler (or anything else) ends the run after the step in progress, with a
+    /// checkpoint if [`Self::checkpoints`] says where; 0 runs on.
+    pub stop: Option<Arc<AtomicUsize>>,
+    /// Where and how often to write checkpoints (none: never, not even when stopped).
+    pub checkpoints: Option<CheckpointPolicy>,
+    /// The checkpointed run this one continues (none: it starts at t = 0).
+    pub resume: Option<Resume>,
+}
+
+/// Where and how often a run writes checkpoints ([`crate::checkpoint`]); it always writes
+/// one when it is stopped.
+#[derive(Clone, Debug)]
+pub struct CheckpointPolicy {
+    /// Directory of the checkpoint files.
+    pub dir: PathBuf,
+    /// Every this much simulated time (s).
+    pub every: Option<f64>,
+    /// Every this much wall time (s).
+    pub every_wall: Option<f64>,
+    /// The scenario as the user gave it, stored in each checkpoint.
+    pub scenario: ScenarioSource,
+}
+
+/// A run continued from a checkpoint: its file, and the progress the checkpoint holds
+/// (the simulation given to the loop holds its state, [`Simulation::restore`]).
+#[derive(Clone, Debug)]
+pub struct Resume {
+    /// The checkpoint file.
+    pub checkpoint: PathBuf,
+    /// The time loop's progress at the checkpoint.
+    pub progress: RunProgress,
+    /// The checkpoint's step.
+    pub step: u64,
+    /// The checkpoint's simulated time (s).
+    pub time: f64,
+}
+
+/// Run `sim` as [`run_recorded`] does, under `control`. A stopped run ends with status
+/// [`Status::Interrupted`], its checkpoint written and every recorder finished.
+///
+/// A resumed run records no frame at its start (the checkpoint's step was recorded, if it
+/// was a recorded step, by the run that wrote it): its first frame is the first output
+/// after the checkpoint. The recorders are told the history before it
+/// ([`Recorder::continue_from`]).
+pub fn run_controlled(
+    mut sim: Simulation,
+    scenario: &Scenario,
+    quiet: bool,
+    control: &RunControl,
+    recorder: &mut dyn Recorder,
+) -> Result<RunResult, RunError> {
     let progress = progress_bar(quiet);
     let start = Instant::now();
-    let started = utc_timestamp(
-        std::time::SystemTime::now()
-            .duration_since(std::time::UNIX_EPOCH)
-            .map_or(0, |d| d.as_secs()),
-    );
-    let mut next_output = scenario.output_interval;
+    let policy = control.checkpoints.as_ref();
+    let mut run = match &control.resume {
+        Some(resume) => resume.progress.clone(),
+        None => RunProgress {
+            history: Vec::new(),
+            next_output: scenario.output_interval,
+            next_checkpoint: policy.and_then(|p| p.every).unwrap_or(f64::INFINITY),
+            wall_seconds: 0.0,
+            started: utc_timestamp(
+                std::time::SystemTime::now()
+                    .duration_since(std::time::UNIX_EPOCH)
+                    .map_or(0, |d| d.as_secs()),
+            ),
+        },
+    };
+    let wall_before = run.wall_seconds;
     let probe = scenario.penetration.as_ref().map(|spec| {
         let index = |name: &str| {
             sim.bodies
@@ -112,21 +200,29 @@ pub fn run_recorded(
         )
     });
     let probe = probe.as_ref();
-    let mut failure = record(&sim, probe, recorder, &mut history)
-        .err()
-        .map(Failure::Record);
+    let mut failure = match &control.resume {
+        Some(_) => recorder.continue_from(&run.history),
+        None => record(&sim, probe, recorder, &mut run.history),
+    }
+    .err()
+    .map(Failure::Record);
+    let mut recorded_step = sim.step;
+    let mut checkpoints = Checkpoints::default();
+    let mut last_checkpoint_wall = Instant::now();
+    let mut stopped_by = None;
     // The solver shortens the last step to land on the end time; stop within a sliver of it.
     while failure.is_none() && !sim.finished() {
         if let Err(e) = sim.step() {
             failure = Some(Failure::Step(e));
             break;
         }
-        if sim.time >= next_output || sim.finished() {
-            if let Err(e) = record(&sim, probe, recorder, &mut history) {
+        if sim.time >= run.next_output || sim.finished() {
+            if let Err(e) = record(&sim, probe, recorder, &mut run.history) {
                 failure = Some(Failure::Record(e));
                 break;
             }
-            next_output =
+            recorded_step = sim.step;
+            run.next_output =
                 ((sim.time / scenario.output_interval).floor() + 1.0) * scenario.output_interval;
             let elapsed = start.elapsed().as_secs_f64();
             progress.set_position((1000.0 * sim.time / scenario.end_time) as u64);
@@ -136,19 +232,62 @@ pub fn run_recorded(
                 sim.step as f64 / elapsed.max(1e-9)
             ));
         }
+        let signal = control
+            .stop
+            .as_ref()
+            .map_or(0, |s| s.load(Ordering::SeqCst));
+        if let Some(policy) = policy {
+            let due = sim.time >= run.next_checkpoint
+                || policy
+                    .every_wall
+                    .is_some_and(|s| last_checkpoint_wall.elapsed().as_secs_f64() >= s);
+            if due || signal != 0 {
+                if let Some(every) = policy.every {
+                    if sim.time >= run.next_checkpoint {
+                        run.next_checkpoint = ((sim.time / every).floor() + 1.0) * every;
+                    }
+                }
+                run.wall_seconds = wall_before + start.elapsed().as_secs_f64();
+                if let Err(e) = checkpoints.write(policy, &sim, &run) {
+                    failure = Some(Failure::Checkpoint(e));
+                    break;
+                }
+                last_checkpoint_wall = Instant::now();
+            }
+        }
+        if signal != 0 {
+            stopped_by = Some(signal as i32);
+            if recorded_step != sim.step {
+                if let Err(e) = record(&sim, probe, recorder, &mut run.history) {
+                    failure = Some(Failure::Record(e));
+                }
+            }
+            break;
+        }
     }
     progress.finish_and_clear();
-    let summary = summarise(
-        scenario,
-        &started,
-        &sim,
-        probe,
-        &history,
-        start.elapsed().as_secs_f64(),
-        failure.as_ref().map(|f| match f {
+    let outcome = Outcome {
+        error: failure.as_ref().map(|f| match f {
             Failure::Step(e) => e.to_string(),
             Failure::Record(e) => e.to_string(),
+            Failure::Checkpoint(e) => e.to_string(),
         }),
+        stopped_by,
+        checkpoint: checkpoints.last().map(|p| p.display().to_string()),
+        resumed_from: control.resume.as_ref().map(|r| ResumedFrom {
+            checkpoint: r.checkpoint.display().to_string(),
+            step: r.step,
+            time: r.time,
+        }),
+    };
+    let summary = summarise(
+        scenario,
+        &run.started,
+        &sim,
+        probe,
+        &run.history,
+        wall_before + start.elapsed().as_secs_f64(),
+        outcome,
     );
     let finished = recorder.finish(&summary);
     match (failure, finished) {
@@ -156,11 +295,58 @@ pub fn run_recorded(
             error,
             summary: Box::new(summary),
         }),
+        (Some(Failure::Checkpoint(error)), _) => Err(RunError::Checkpoint {
+            error,
+            summary: Box::new(summary),
+        }),
         (Some(Failure::Record(error)), _) | (None, Err(error)) => Err(RunError::Record {
             error,
             summary: Box::new(summary),
         }),
-        (None, Ok(())) => Ok(RunResult { summary, history }),
+        (None, Ok(())) => Ok(RunResult {
+            summary,
+            history: run.history,
+            stopped_by,
+            checkpoint: checkpoints.last().map(Path::to_path_buf),
+            simulation: sim,
+        }),
+    }
+}
+
+/// The checkpoints a run has written, oldest first; only the last
+/// [`checkpoint::KEPT`] stay on disk.
+#[derive(Default)]
+struct Checkpoints {
+    written: VecDeque<PathBuf>,
+}
+
+impl Checkpoints {
+    /// Write the checkpoint of `sim` and `run` into the policy's directory, then delete the
+    /// oldest beyond [`checkpoint::KEPT`].
+    fn write(
+        &mut self,
+        policy: &CheckpointPolicy,
+        sim: &Simulation,
+        run: &RunProgress,
+    ) -> Result<(), CheckpointError> {
+        let path = checkpoint::file_name(&policy.dir, sim.step);
+        if self.written.back() == Some(&path) {
+            return Ok(());
+        }
+        let c = Checkpoint::new(policy.scenario.clone(), run.clone(), sim.state());
+        checkpoint::write(&path, &c)?;
+        self.written.push_back(path);
+        while self.written.len() > checkpoint::KEPT {
+            if let Some(old) = self.written.pop_front() {
+                let _ = std::fs::remove_file(old);
+            }
+        }
+        Ok(())
+    }
+
+    /// The newest.
+    fn last(&self) -> Option<&Path> {
+        self.written.back().map(PathBuf::as_path)
     }
 }
 
@@ -168,6 +354,15 @@ pub fn run_recorded(
 enum Failure {
     Step(StepError),
     Record(RecordError),
+    Checkpoint(CheckpointError),
+}
+
+/// How the loop ended, for the summary.
+struct Outcome {
+    error: Option<String>,
+    stopped_by: Option<i32>,
+    checkpoint: Option<String>,
+    resumed_from: Option<ResumedFrom>,
 }
 
 /// Record the current state of `sim`: its history row, and the frame to `recorder`.
@@ -214,7 +409,7 @@ fn summarise(
     probe: Option<&PenetrationProbe>,
     history: &[HistoryRow],
     wall_seconds: f64,
-    error: Option<String>,
+    outcome: Outcome,
 ) -> Summary {
     let threads = rayon::current_num_threads();
     let node_steps = sim.nodes() as f64 * sim.step as f64;
@@ -226,12 +421,15 @@ fn summarise(
         commit: COMMIT,
         started: started.to_string(),
         integration: scenario.discretisation.integration,
-        status: if error.is_some() {
-            Status::Failed
-        } else {
-            Status::Completed
+        status: match (&outcome.error, outcome.stopped_by) {
+            (Some(_), _) => Status::Failed,
+            (None, Some(_)) => Status::Interrupted,
+            (None, None) => Status::Completed,
         },
-        error,
+        error: outcome.error,
+        stopped_by: outcome.stopped_by.map(signal_name),
+        checkpoint: outcome.checkpoint,
+        resumed_from: outcome.resumed_from,
         nodes: sim.nodes(),
         body_nodes: sim
             .bodies

@@ -1,10 +1,12 @@
-//! Deterministic parallel scatter-add: the pattern of the internal force
+//! Deterministic parallel sums: the scatter-add of the internal force
 //! `f_I = sum_L B_I(x_L)^T sigma_L V_L`, where each source `L` adds into the entries of its
-//! neighbours `I`.
+//! neighbours `I` ([`Scatter`]), and sums over the nodes, such as the energies ([`sums`]).
 //!
-//! The sources are cut into [`TASKS`] fixed chunks; each chunk adds into its own array, and
-//! the arrays are then summed in a fixed order. The result is therefore bitwise the same
-//! whatever the number of threads.
+//! The sources are cut into [`TASKS`] fixed chunks; each chunk adds into its own partial
+//! result, and the partial results are then summed in a fixed order. The result is therefore
+//! bitwise the same whatever the number of threads and however rayon splits the work (a
+//! rayon `sum` or `reduce` associates its terms as the work is stolen, so its last bits
+//! change from run to run on more than one thread).
 
 use std::ops::Add;
 
@@ -48,5 +50,52 @@ impl<T: Copy + Default + Send + Sync + Add<Output = T>> Scatter<T> {
         out.par_iter_mut().enumerate().for_each(|(i, o)| {
             *o = parts.iter().fold(T::default(), |sum, part| sum + part[i]);
         });
+    }
+}
+
+/// `sum_{i < n} term(i)` for `K` sums at once, bitwise the same whatever the number of
+/// threads: [`TASKS`] fixed chunks of `0..n`, each summed in order, then the chunks' sums in
+/// order.
+pub fn sums<const K: usize>(n: usize, term: impl Fn(usize) -> [f64; K] + Sync) -> [f64; K] {
+    let chunk = n.div_ceil(TASKS).max(1);
+    let parts: Vec<[f64; K]> = (0..TASKS)
+        .into_par_iter()
+        .map(|task| {
+            ((task * chunk).min(n)..((task + 1) * chunk).min(n)).fold([0.0; K], |mut s, i| {
+                let t = term(i);
+                for k in 0..K {
+                    s[k] += t[k];
+                }
+                s
+            })
+        })
+        .collect();
+    parts.iter().fold([0.0; K], |mut s, part| {
+        for k in 0..K {
+            s[k] += part[k];
+        }
+        s
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The same bits on one thread and on three, and the exact value of a sum of integers.
+    #[test]
+    fn sums_do_not_depend_on_the_threads() {
+        let term = |i: usize| [(i as f64).sqrt().sin() * 1e-3, i as f64];
+        let on = |threads: usize| {
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .expect("pool")
+                .install(|| sums(100_003, term))
+        };
+        let (one, three) = (on(1), on(3));
+        assert_eq!(one[0].to_bits(), three[0].to_bits());
+        assert_eq!(one[1], 100_002.0 * 100_003.0 / 2.0);
+        assert_eq!(sums(0, term), [0.0, 0.0]);
     }
 }

@@ -192,12 +192,15 @@ pub enum ScenarioError {
 /// Load a scenario: read `path`, parse RON, apply the `--set PATH=VALUE` `overrides` in order,
 /// validate, and normalise the normals of the rigid planes. See [`parse_str`].
 pub fn load(path: &Path, overrides: &[String]) -> Result<Scenario, ScenarioError> {
-    let file = path.display().to_string();
-    let text = std::fs::read_to_string(path).map_err(|error| ScenarioError::Io {
-        file: file.clone(),
+    parse_str(&read_text(path)?, &path.display().to_string(), overrides)
+}
+
+/// The text of the scenario file at `path`.
+pub fn read_text(path: &Path) -> Result<String, ScenarioError> {
+    std::fs::read_to_string(path).map_err(|error| ScenarioError::Io {
+        file: path.display().to_string(),
         error,
-    })?;
-    parse_str(&text, &file, overrides)
+    })
 }
 
 /// Parse scenario `text` (RON), apply `overrides`, validate and normalise plane normals;

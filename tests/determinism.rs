@@ -22,7 +22,9 @@ fn run_steps(threads: usize, steps: usize) -> Simulation {
     })
 }
 
-/// Positions, velocities and stresses after 40 steps agree to the bit on 1 and 3 threads.
+/// Positions, velocities and stresses after 40 steps agree to the bit on 1 and 3 threads,
+/// and so do the energies and the ledger (sums over the nodes in fixed chunks,
+/// [`slrkpm::scatter::sums`]).
 #[test]
 fn state_is_independent_of_thread_count() {
     let (a, b) = (run_steps(1, 40), run_steps(3, 40));
@@ -30,4 +32,7 @@ fn state_is_independent_of_thread_count() {
     assert_eq!(a.particles.velocity, b.particles.velocity);
     assert_eq!(a.particles.stress, b.particles.stress);
     assert_eq!(a.time, b.time);
+    let bits = |s: &Simulation| s.energies().named().map(|(_, e)| e.to_bits());
+    assert_eq!(bits(&a), bits(&b));
+    assert_eq!(a.ledger, b.ledger);
 }

@@ -36,7 +36,7 @@ use glam::DMat3;
 use crate::material::{Material, MaterialError, MaterialState};
 
 /// The state of one stress point: Cauchy stress (Pa) and material state.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct StressPoint {
     /// Cauchy stress (Pa), symmetric.
     pub stress: DMat3,

@@ -38,7 +38,7 @@ use crate::shape::UnresolvedBasis;
 use crate::shape::{self, Separations};
 
 /// Boundary points of the VC correction: per point, its node and current area vector.
-#[derive(Clone, Debug, Default, PartialEq)]
+#[derive(Clone, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct BoundaryFacets {
     /// Global index of the node that carries the point.
     pub node: Vec<u32>,

@@ -62,7 +62,7 @@ pub struct Material {
 }
 
 /// The state a material carries at one node (or stress point) beyond its stress.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct MaterialState {
     /// Equivalent plastic strain (-).
     pub eps_p: f64,

@@ -1,6 +1,7 @@
 //! The MCAP recording (`particles.mcap`): particle frames, metrics and energies in schemas
 //! and encodings that standard MCAP tools read without slrkpm's help. Chunks are zstd
-//! compressed. Message log and publish times are the simulated time in integer
+//! compressed, one chunk per recorded step, each ended and flushed before the run goes on (a
+//! run that is killed leaves every earlier frame readable). Message log and publish times are the simulated time in integer
 //! nanoseconds; every message also carries the exact `f64` time.
 //!
 //! | topic | schema (encoding) | message encoding | one message per |
@@ -161,8 +162,7 @@ pub struct McapRecorder {
     energies: u16,
     sequence: BTreeMap<u16, u32>,
     points: Vec<u8>,
-    /// The `slrkpm` metadata record, written with the summary at the end (so that
-    /// nothing but the header and the first chunk's data is written before the run).
+    /// The `slrkpm` metadata record, written with the summary at the end.
     run_metadata: BTreeMap<String, String>,
 }
 
@@ -251,6 +251,7 @@ impl McapRecorder {
         let energies = w
             .add_channel(energies_id, ENERGIES_TOPIC, "json", &no_metadata)
             .map_err(fail)?;
+        w.flush().map_err(fail)?;
         Ok(Self {
             path: path.to_path_buf(),
             writer: Some(w),
@@ -350,7 +351,14 @@ impl Recorder for McapRecorder {
         energies.insert("time".into(), json!(frame.time));
         energies.insert("step".into(), json!(frame.step));
         let bytes = serde_json::to_vec(&energies).expect("energies serialise");
-        self.write(self.energies, frame.time, &bytes)
+        self.write(self.energies, frame.time, &bytes)?;
+        // One chunk per recorded step, ended and handed to the operating system here: a run
+        // killed later leaves every frame before it readable.
+        self.writer
+            .as_mut()
+            .expect("open while recording")
+            .flush()
+            .map_err(|e| RecordError::caused(&self.path, &e))
     }
 
     fn finish(&mut self, summary: &Summary) -> Result<(), RecordError> {

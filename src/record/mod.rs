@@ -169,9 +169,17 @@ pub trait Recorder {
     /// last step reached.
     fn record(&mut self, frame: &Frame<'_>) -> Result<(), RecordError>;
 
-    /// Close the record at the end of the run, completed or failed: write what is pending
-    /// and make the files complete.
+    /// Close the record at the end of the run, completed, failed or interrupted: write what
+    /// is pending and make the files complete.
     fn finish(&mut self, summary: &Summary) -> Result<(), RecordError>;
+
+    /// The run continues a checkpointed one ([`crate::run::Resume`]) whose recorded steps
+    /// had `history`; called once, before the first frame. Recorders of whole frames start
+    /// their files afresh and ignore it (the default).
+    fn continue_from(&mut self, history: &[HistoryRow]) -> Result<(), RecordError> {
+        let _ = history;
+        Ok(())
+    }
 }
 
 /// The fan-out: every active recorder, called in order. The first error is kept; the other
@@ -206,6 +214,12 @@ impl Recorders {
 impl Recorder for Recorders {
     fn record(&mut self, frame: &Frame<'_>) -> Result<(), RecordError> {
         self.recorders.iter_mut().try_for_each(|r| r.record(frame))
+    }
+
+    fn continue_from(&mut self, history: &[HistoryRow]) -> Result<(), RecordError> {
+        self.recorders
+            .iter_mut()
+            .try_for_each(|r| r.continue_from(history))
     }
 
     fn finish(&mut self, summary: &Summary) -> Result<(), RecordError> {

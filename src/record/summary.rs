@@ -1,37 +1,69 @@
 //! `history.csv` (metrics and energies at every recorded step) and `summary.json` (the
-//! run's counts, timings, metrics and energy balance), written at the end of the run.
+//! run's counts, timings, metrics and energy balance).
+//!
+//! `history.csv` is written as the run goes, one row per recorded step, each handed to the
+//! operating system before the step after it is taken: a run that is killed leaves every
+//! row it completed. `summary.json` is written when the run ends, completed, failed or
+//! interrupted.
 
+use std::fs::File;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
 use super::{Frame, RecordError, Recorder};
 use crate::report::{HistoryRow, Summary};
 
-/// Collects the history rows and writes both files into its directory when the run ends.
-#[derive(Clone, Debug)]
+/// Writes `history.csv` row by row and `summary.json` at the end, into its directory.
+#[derive(Debug)]
 pub struct SummaryRecorder {
     dir: PathBuf,
-    history: Vec<HistoryRow>,
+    /// `history.csv`, open once its header is written.
+    history: Option<File>,
 }
 
 impl SummaryRecorder {
-    /// A recorder writing into `dir` (created at the end if missing).
+    /// A recorder writing into `dir` (created with the first row if missing).
     pub fn new(dir: &Path) -> Self {
         Self {
             dir: dir.to_path_buf(),
-            history: Vec::new(),
+            history: None,
         }
+    }
+
+    /// Append `rows` to `history.csv`, creating it with its header first if needed.
+    fn append(&mut self, rows: &[HistoryRow]) -> Result<(), RecordError> {
+        let path = self.dir.join("history.csv");
+        if self.history.is_none() {
+            std::fs::create_dir_all(&self.dir).map_err(|e| RecordError::file(&self.dir, e))?;
+            let mut file = File::create(&path).map_err(|e| RecordError::file(&path, e))?;
+            file.write_all(format!("{HISTORY_HEADER}\n").as_bytes())
+                .map_err(|e| RecordError::file(&path, e))?;
+            self.history = Some(file);
+        }
+        let file = self.history.as_mut().expect("opened above");
+        let text: String = rows.iter().map(history_line).collect();
+        file.write_all(text.as_bytes())
+            .map_err(|e| RecordError::file(&path, e))
     }
 }
 
 impl Recorder for SummaryRecorder {
     fn record(&mut self, frame: &Frame<'_>) -> Result<(), RecordError> {
-        self.history.push(frame.history);
-        Ok(())
+        self.append(std::slice::from_ref(&frame.history))
+    }
+
+    fn continue_from(&mut self, history: &[HistoryRow]) -> Result<(), RecordError> {
+        self.append(history)
     }
 
     fn finish(&mut self, summary: &Summary) -> Result<(), RecordError> {
-        write_outputs(&self.dir, summary, &self.history)
+        self.append(&[])?;
+        if let Some(file) = self.history.take() {
+            file.sync_all()
+                .map_err(|e| RecordError::file(&self.dir.join("history.csv"), e))?;
+        }
+        let json = serde_json::to_string_pretty(summary).expect("the summary serialises");
+        write_atomically(&self.dir.join("summary.json"), json.as_bytes())
     }
 }
 
@@ -41,54 +73,31 @@ pub const HISTORY_HEADER: &str =
 plastic_J,internal_J,stabilisation_J,wall_J,contact_J,gravity_J,viscous_J,vc_correction_J,total_J,\
 max_temperature_K,max_plastic_strain_rate_1_s,max_damage";
 
-/// `history` as the text of `history.csv`: the row's metrics, then its energies
+/// One line of `history.csv`: the row's metrics, then its energies
 /// ([`crate::solver::Energies::named`], one column each, named with the suffix `_J`), then
 /// the largest temperature, plastic strain rate and damage over the nodes
 /// ([`crate::report::MaterialMaxima`]).
-pub fn history_csv(history: &[HistoryRow]) -> String {
-    let mut csv = format!("{HISTORY_HEADER}\n");
-    for r in history {
-        let metrics = [
-            r.time,
-            r.height,
-            r.radius,
-            r.penetration_depth,
-            r.projectile_velocity,
-        ];
-        let energies = r.energies.named().map(|(_, value)| value);
-        let maxima = [
-            r.maxima.temperature_k,
-            r.maxima.plastic_strain_rate_per_s,
-            r.maxima.damage,
-        ];
-        let row: Vec<String> = metrics
-            .iter()
-            .chain(&energies)
-            .chain(&maxima)
-            .map(|v| format!("{v:.9e}"))
-            .collect();
-        csv.push_str(&row.join(","));
-        csv.push('\n');
-    }
-    csv
-}
-
-/// Write `summary.json` and `history.csv` into `dir` (created if missing). Each file is
-/// written to a temporary name and renamed, so a failed write never leaves a half file.
-pub fn write_outputs(
-    dir: &Path,
-    summary: &Summary,
-    history: &[HistoryRow],
-) -> Result<(), RecordError> {
-    std::fs::create_dir_all(dir).map_err(|e| RecordError::file(dir, e))?;
-    let json = serde_json::to_string_pretty(summary).expect("the summary serialises");
-    for (name, text) in [
-        ("history.csv", history_csv(history)),
-        ("summary.json", json),
-    ] {
-        write_atomically(&dir.join(name), text.as_bytes())?;
-    }
-    Ok(())
+pub fn history_line(r: &HistoryRow) -> String {
+    let metrics = [
+        r.time,
+        r.height,
+        r.radius,
+        r.penetration_depth,
+        r.projectile_velocity,
+    ];
+    let energies = r.energies.named().map(|(_, value)| value);
+    let maxima = [
+        r.maxima.temperature_k,
+        r.maxima.plastic_strain_rate_per_s,
+        r.maxima.damage,
+    ];
+    let row: Vec<String> = metrics
+        .iter()
+        .chain(&energies)
+        .chain(&maxima)
+        .map(|v| format!("{v:.9e}"))
+        .collect();
+    format!("{}\n", row.join(","))
 }
 
 /// Write `bytes` to `path` through a temporary file in the same directory and a rename.

@@ -1,12 +1,11 @@
 //! The energy ledger: every energy of the bodies at the current full step, each computed on
 //! its own, so that their sum against the initial kinetic energy is a real check.
 
-use rayon::prelude::*;
-
 use super::Simulation;
+use crate::scatter::sums;
 
 /// Energy that left the bodies' kinetic and strain energy through other channels (J).
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct EnergyLedger {
     /// Kinetic energy removed by kinematic wall constraints and prescribed motions.
     pub wall: f64,
@@ -21,7 +20,7 @@ pub struct EnergyLedger {
 }
 
 /// The energies at the current full step (J), each computed on its own.
-#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Energies {
     /// `sum 1/2 m |v^n|^2` with `v^n` the mean of the two half-step velocities.
     pub kinetic: f64,
@@ -97,24 +96,22 @@ impl Simulation {
     pub fn energies(&self) -> Energies {
         let p = &self.particles;
         let bodies = &self.bodies;
-        let (kinetic, elastic, plastic) = (0..p.len())
-            .into_par_iter()
-            .map(|i| {
-                let v = p.full_step_velocity(i);
-                let material = &bodies[p.body[i] as usize].material;
-                (
-                    0.5 * p.mass[i] * v.length_squared(),
-                    material.stored_energy(
-                        &p.stress[i],
-                        &p.material_state[i],
-                        p.volume[i],
-                        p.plastic_work[i],
-                    ),
+        let [kinetic, elastic, plastic] = sums(p.len(), |i| {
+            let v = p.full_step_velocity(i);
+            let material = &bodies[p.body[i] as usize].material;
+            [
+                0.5 * p.mass[i] * v.length_squared(),
+                material.stored_energy(
+                    &p.stress[i],
+                    &p.material_state[i],
+                    p.volume[i],
                     p.plastic_work[i],
-                )
-            })
-            .reduce(|| (0.0, 0.0, 0.0), |a, b| (a.0 + b.0, a.1 + b.1, a.2 + b.2));
-        let stabilisation = self.stabilisation.work.par_iter().sum::<f64>();
+                ),
+                p.plastic_work[i],
+            ]
+        });
+        let work = &self.stabilisation.work;
+        let [stabilisation] = sums(work.len(), |i| [work[i]]);
         let EnergyLedger {
             wall,
             contact,

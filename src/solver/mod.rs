@@ -17,7 +17,8 @@
 //! Each stage lives in its own file and takes explicit borrows of what it reads and writes:
 //! [`motion`] (the move and the velocity update), [`stress`] (with [`stabilisation`]),
 //! [`force`], [`time_step`], [`rigid`], [`boundaries`], [`energy`], [`error`] (the
-//! chokepoint checks); [`setup`] builds a simulation from a scenario, and [`comm`] is the
+//! chokepoint checks); [`setup`] builds a simulation from a scenario, [`state`] takes out
+//! and puts back what a checkpoint holds, and [`comm`] is the
 //! seam where a distributed-memory run exchanges and reduces.
 
 pub mod boundaries;
@@ -29,6 +30,7 @@ pub mod motion;
 pub mod rigid;
 pub mod setup;
 pub mod stabilisation;
+pub mod state;
 pub mod stress;
 pub mod time_step;
 
@@ -52,6 +54,7 @@ pub use error::{StateField, StepError, MIN_TIME_STEP_RATIO, RUNAWAY_FACTOR};
 pub use rigid::{centre_of_mass, RigidBodies};
 pub use setup::estimated_memory_bytes;
 pub use stabilisation::Stabilisation;
+pub use state::{SimulationState, StateMismatch};
 
 /// The stages of one step, in the order they run (DESIGN.md §2).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -112,7 +115,7 @@ impl Stage {
 }
 
 /// Accumulated wall time per stage (s).
-#[derive(Clone, Debug, Default, PartialEq)]
+#[derive(Clone, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct StageTimes {
     seconds: [f64; Stage::ALL.len()],
 }

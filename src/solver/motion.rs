@@ -9,6 +9,7 @@ use rayon::prelude::*;
 use super::energy::EnergyLedger;
 use super::Simulation;
 use crate::particles::{Body, Motion, Particles};
+use crate::scatter::sums;
 
 impl Simulation {
     /// [`super::Stage::Move`]: every node by its half-step velocity, the rigid bodies'
@@ -93,16 +94,13 @@ fn book_external_work(
     dt: f64,
     ledger: &mut EnergyLedger,
 ) {
-    let (contact_work, gravity_work, constraint_work) = (0..p.len())
-        .into_par_iter()
-        .map(|i| {
-            let vn = p.full_step_velocity(i);
-            let (fc, fg) = (contact[i], p.mass[i] * g);
-            let prescribed = bodies[p.body[i] as usize].motion == Motion::Prescribed;
-            let constraint = if prescribed { (fc + fg).dot(vn) } else { 0.0 };
-            (fc.dot(vn), fg.dot(vn), constraint)
-        })
-        .reduce(|| (0.0, 0.0, 0.0), |a, b| (a.0 + b.0, a.1 + b.1, a.2 + b.2));
+    let [contact_work, gravity_work, constraint_work] = sums(p.len(), |i| {
+        let vn = p.full_step_velocity(i);
+        let (fc, fg) = (contact[i], p.mass[i] * g);
+        let prescribed = bodies[p.body[i] as usize].motion == Motion::Prescribed;
+        let constraint = if prescribed { (fc + fg).dot(vn) } else { 0.0 };
+        [fc.dot(vn), fg.dot(vn), constraint]
+    });
     ledger.contact -= dt * contact_work;
     ledger.gravity -= dt * gravity_work;
     ledger.wall += dt * constraint_work;

@@ -16,7 +16,7 @@ use crate::contact::outer;
 use crate::particles::{Body, Motion, Particles};
 
 /// The rigid-body state of every body (used for the rigid ones only).
-#[derive(Clone, Debug, Default, PartialEq)]
+#[derive(Clone, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct RigidBodies {
     /// Linear and angular momentum (about the centre of mass) of each body at the last half
     /// step; unused for the deformable bodies.

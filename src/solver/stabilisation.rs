@@ -18,7 +18,7 @@ use crate::particles::{Body, Particles};
 
 /// The stabilisation's state, one entry per node; every array is empty unless the scheme is
 /// stabilised.
-#[derive(Clone, Debug, Default, PartialEq)]
+#[derive(Clone, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Stabilisation {
     /// Stabilisation stresses `sigma^s_Lk`, `k = x, y, z` (Pa), from [`Self::points`].
     pub stress: Vec<[DMat3; 3]>,

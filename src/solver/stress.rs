@@ -20,6 +20,7 @@ use crate::material::tensor::trace;
 use crate::material::MaterialError;
 use crate::neighbours::NeighbourList;
 use crate::particles::{Body, Particles};
+use crate::scatter::sums;
 
 /// Per node, what the stress stage computes beside the stress and leaves for later stages;
 /// resized, not reallocated, from step to step.
@@ -91,19 +92,18 @@ impl Simulation {
                 .zip(rates.velocity_gradient.par_iter())
                 .for_each(|(rate, l)| *rate = trace(l));
             let (p, rate, bodies) = (&self.particles, &rates.volumetric, &self.bodies);
-            let power: f64 = (0..p.len())
-                .into_par_iter()
-                .map(|i| {
-                    viscous_pressure(&self.bulk_viscosity, p, bodies, rate, i)
+            let [power] =
+                sums(p.len(), |i| {
+                    [viscous_pressure(&self.bulk_viscosity, p, bodies, rate, i)
                         * rate[i]
-                        * p.volume[i]
-                })
-                .sum();
+                        * p.volume[i]]
+                });
             self.ledger.viscous -= dt * power;
         }
         if vc {
             self.facets.advance(&rates.velocity_gradient, dt);
-            self.ledger.vc_correction += dt * rates.vc_power.par_iter().sum::<f64>();
+            let power = &rates.vc_power;
+            self.ledger.vc_correction += dt * sums(power.len(), |i| [power[i]])[0];
         }
         self.comm
             .exchange_stresses(&mut self.particles.stress, &mut self.stabilisation.stress);
