@@ -23,11 +23,13 @@
 //! 9. **boundaries**: kinematic constraints (rigid planes);
 //! 10. **measure**: non-finite chokepoint and energies ([`metrics`]).
 //!
-//! Around the loop: scenarios in RON ([`scenario`]), particle lattices ([`geometry`]),
+//! Around the loop: scenarios in RON ([`scenario`]) and the checks and cost estimate made
+//! before a run ([`check`]), particle lattices ([`geometry`]),
 //! struct-of-arrays state ([`particles`]), the driver ([`run`]) that hands the recorded
 //! steps to the recorders ([`record`]: `summary.json`, `history.csv`, MCAP, Rerun, VTK),
 //! and the plots of a finished run ([`plot`]).
 
+pub mod check;
 pub mod scenario;
 
 pub mod geometry;

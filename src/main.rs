@@ -6,12 +6,11 @@ use std::process::ExitCode;
 use anyhow::Context;
 use clap::{Parser, Subcommand};
 
-use slrkpm::geometry;
+use slrkpm::check::{self, prepare};
 use slrkpm::plot::plot;
 use slrkpm::record::{self, ColorBy, RecordOptions, DEFAULT_RERUN_URL};
 use slrkpm::run::{run_recorded, RunError};
 use slrkpm::scenario;
-use slrkpm::solver::{estimated_memory_bytes, Simulation};
 
 /// Explicit semi-Lagrangian RKPM for impact and penetration of solids.
 #[derive(Parser, Debug)]
@@ -66,6 +65,10 @@ enum Command {
         /// After the run, write the plots of `slrkpm plot` into the output directory.
         #[arg(long)]
         plot: bool,
+        /// Run even if the run exceeds a bound on its size: more than 1e8 steps, 1e5
+        /// recorded frames or 100 GB of MCAP recording (see `slrkpm check`).
+        #[arg(long)]
+        force: bool,
     },
     /// Write PNG plots of a finished run: height, radius and energies against time, and
     /// the final profile and plastic-strain section of each cylindrical body.
@@ -76,13 +79,18 @@ enum Command {
         #[arg(long, value_name = "FILE")]
         mcap: Option<PathBuf>,
     },
-    /// Validate a scenario and print what a run would cost, without running it.
+    /// Validate a scenario and print what a run would cost, without running it: nodes,
+    /// time step, steps, recorded frames, MCAP size, memory and a rough wall time.
     Check {
         /// Scenario file (RON).
         file: PathBuf,
         /// Override a scalar of the scenario (repeatable).
         #[arg(long = "set", value_name = "PATH=VALUE")]
         overrides: Vec<String>,
+        /// Report a run that exceeds a bound on its size (as `run --force` would run it)
+        /// instead of refusing it.
+        #[arg(long)]
+        force: bool,
     },
 }
 
@@ -113,6 +121,7 @@ fn real_main() -> anyhow::Result<()> {
             color_by,
             vtk,
             plot: plot_after,
+            force,
         } => {
             if let Some(n) = threads {
                 rayon::ThreadPoolBuilder::new()
@@ -121,11 +130,7 @@ fn real_main() -> anyhow::Result<()> {
                     .context("cannot set up the thread pool")?;
             }
             let scenario = scenario::load(&file, &overrides)?;
-            check_memory(&file, &scenario)?;
-            // The initial neighbour rows and shape functions are rebuilt by the first step;
-            // the check leaves the state as it found it.
-            let mut sim = Simulation::new(&scenario);
-            check_discretisation(&file, &mut sim)?;
+            let sim = prepare(&file.display().to_string(), &scenario, force, !no_mcap)?;
             let out = out.unwrap_or_else(|| PathBuf::from("out").join(file_name(&scenario.name)));
             prepare_output_dir(&out)?;
             let mcap = (!no_mcap).then(|| mcap.unwrap_or_else(|| out.join("particles.mcap")));
@@ -228,41 +233,15 @@ fn real_main() -> anyhow::Result<()> {
             }
             Ok(())
         }
-        Command::Check { file, overrides } => {
-            let scenario = scenario::load(&file, &overrides)?;
-            check_memory(&file, &scenario)?;
-            let mut sim = Simulation::new(&scenario);
-            check_discretisation(&file, &mut sim)?;
-            println!("{}: valid", file.display());
-            for body in &sim.bodies {
-                println!("  body '{}': {} nodes", body.name, body.nodes.len());
-            }
-            let steps = (scenario.end_time / sim.dt).ceil();
-            println!("  nodes: {}", sim.nodes());
-            println!("  first time step: {:.4e} s", sim.dt);
-            println!(
-                "  steps to end time {:.4e} s: about {steps:.0}",
-                scenario.end_time
-            );
-            println!(
-                "  estimated memory: {:.1} MiB",
-                sim.estimated_memory_bytes() / (1u64 << 20) as f64
-            );
+        Command::Check {
+            file,
+            overrides,
+            force,
+        } => {
+            println!("{}", check::check(&file, &overrides, force)?);
             Ok(())
         }
     }
-}
-
-/// Reject, with the file and field named, a discretisation whose shape functions cannot be
-/// built in the initial configuration.
-fn check_discretisation(file: &Path, sim: &mut Simulation) -> anyhow::Result<()> {
-    sim.check_initial_discretisation().map_err(|e| {
-        anyhow::anyhow!(
-            "{}: discretisation.support: the initial configuration cannot carry a linear RK \
-             basis: {e}; increase the support or refine the spacing",
-            file.display()
-        )
-    })
 }
 
 /// A scenario name made safe as a directory name under `out/` ([`record::file_stem`];
@@ -284,37 +263,4 @@ fn prepare_output_dir(dir: &Path) -> anyhow::Result<()> {
         .with_context(|| format!("output directory {} is not writable", dir.display()))?;
     let _ = std::fs::remove_file(probe);
     Ok(())
-}
-
-/// Refuse, before any particle is generated, a scenario whose run would need more memory than
-/// the machine has available (`MemAvailable` of `/proc/meminfo`, where it can be read).
-fn check_memory(file: &Path, scenario: &scenario::Scenario) -> anyhow::Result<()> {
-    let bodies: Vec<(f64, f64)> = scenario
-        .bodies
-        .iter()
-        .map(|b| (b.spacing, geometry::estimated_count(&b.shape, b.spacing)))
-        .collect();
-    let needed = estimated_memory_bytes(&scenario.discretisation, &bodies);
-    let Some(available) = available_memory_bytes() else {
-        return Ok(());
-    };
-    if needed > available {
-        let gib = (1u64 << 30) as f64;
-        anyhow::bail!(
-            "{}: bodies[*].spacing: a run would need about {:.1} GiB, more than the {:.1} GiB \
-             available; use a coarser spacing",
-            file.display(),
-            needed / gib,
-            available / gib
-        );
-    }
-    Ok(())
-}
-
-/// `MemAvailable` from `/proc/meminfo` in bytes, if the system reports it.
-fn available_memory_bytes() -> Option<f64> {
-    let info = std::fs::read_to_string("/proc/meminfo").ok()?;
-    let line = info.lines().find(|l| l.starts_with("MemAvailable:"))?;
-    let kib: f64 = line.split_whitespace().nth(1)?.parse().ok()?;
-    Some(kib * 1024.0)
 }

@@ -138,6 +138,13 @@ pub struct BodySpec {
 /// [`Scenario::validate`] before any particle is allocated.
 pub const MAX_PARTICLES_PER_BODY: f64 = 5.0e7;
 
+/// Largest ratio of the spacings of two bodies. Every pair of bodies is in kernel contact,
+/// and the contact layer of the coarser body sums its kernel over the finer body's nodes:
+/// about `(support * ratio)^3` of them per node, so that at a ratio of 3,000 (a 1 m spacing
+/// against 0.33 mm) setting the contact up alone would take hours, and the contact rows
+/// would not fit in memory long before. Refused by [`Scenario::validate`].
+pub const MAX_SPACING_RATIO: f64 = 10.0;
+
 /// Smallest accepted normalised support [`Discretisation::support`].
 pub const MIN_SUPPORT: f64 = 1.5;
 
@@ -383,7 +390,8 @@ impl Scenario {
     /// Rejected: non-finite numbers; `end_time`, `output_interval`, `spacing`, `density`,
     /// `youngs_modulus`, `yield_stress` or shape dimensions `<= 0`; `cfl` outside `(0, 1]`;
     /// `poisson_ratio` outside `(-1, 0.5)`; negative hardening parameters; `support <`
-    /// [`MIN_SUPPORT`]; a zero plane normal; no bodies; duplicate body names; a body that
+    /// [`MIN_SUPPORT`]; a zero plane normal; no bodies; duplicate body names; spacings more
+    /// than [`MAX_SPACING_RATIO`] apart; a body that
     /// generates no particle, or more than [`MAX_PARTICLES_PER_BODY`]; bodies whose particles lie
     /// strictly inside another body's shape; and bodies on the wrong side of a rigid plane. The
     /// plane acts on node centres with a stand-off of half a lattice step, so each particle's
@@ -491,6 +499,7 @@ impl Scenario {
             check_body(i, b)?;
         }
         self.check_contact_settings()?;
+        self.check_spacing_ratio()?;
         let particles: Vec<_> = self
             .bodies
             .iter()
@@ -562,6 +571,31 @@ impl Scenario {
 }
 
 impl Scenario {
+    /// The coarsest body's spacing is at most [`MAX_SPACING_RATIO`] times the finest one's.
+    fn check_spacing_ratio(&self) -> Result<(), Problem> {
+        let by_spacing =
+            |a: &(usize, &BodySpec), b: &(usize, &BodySpec)| a.1.spacing.total_cmp(&b.1.spacing);
+        let bodies = || self.bodies.iter().enumerate();
+        let (Some((i, coarse)), Some((j, fine))) =
+            (bodies().max_by(by_spacing), bodies().min_by(by_spacing))
+        else {
+            return Ok(());
+        };
+        let ratio = coarse.spacing / fine.spacing;
+        if ratio > MAX_SPACING_RATIO {
+            return Err(Problem::new(
+                format!("bodies[{i}].spacing"),
+                format!(
+                    "spacing {} of body `{}` is {ratio:.3e} times the spacing {} of body `{}` \
+                     (bodies[{j}]), more than {MAX_SPACING_RATIO}: the bodies are in kernel \
+                     contact, which needs comparable spacings",
+                    coarse.spacing, coarse.name, fine.spacing, fine.name
+                ),
+            ));
+        }
+        Ok(())
+    }
+
     /// Friction pairs name two different existing bodies, once each, with a finite
     /// `mu >= 0`; the penetration spec names existing bodies.
     fn check_contact_settings(&self) -> Result<(), Problem> {

@@ -273,3 +273,107 @@ fn run_too_large_for_memory_is_refused() {
     assert_eq!(code, 1, "{out}");
     assert!(err.contains("spacing") && err.contains("GiB"), "{err}");
 }
+
+/// The value after `key` on the line of `out` that contains `line`, as a number.
+fn number_after(out: &str, line: &str, key: &str) -> f64 {
+    let l = out
+        .lines()
+        .find(|l| l.contains(line))
+        .unwrap_or_else(|| panic!("no `{line}` in {out}"));
+    let rest = &l[l.find(key).unwrap_or_else(|| panic!("no `{key}` in {l}")) + key.len()..];
+    let token: String = rest
+        .chars()
+        .take_while(|c| c.is_ascii_digit() || matches!(c, '.' | 'e' | '-' | '+'))
+        .collect();
+    token.parse().unwrap_or_else(|_| panic!("`{token}` in {l}"))
+}
+
+/// An absurd but valid end time is refused by `run` before anything is written, with the
+/// file, the field, the estimated step count in scientific notation and the way out.
+#[test]
+fn absurd_end_time_is_refused_unless_forced() {
+    let dir = scratch("cli_absurd");
+    let out = dir.join("out");
+    let (code, stdout, err) = slrkpm(&[
+        "run",
+        "scenarios/taylor_bar_coarse.ron",
+        "--set",
+        "end_time=1e300",
+        "--out",
+        out.to_str().unwrap(),
+        "--quiet",
+    ]);
+    assert_eq!(code, 1, "{stdout}{err}");
+    assert!(
+        err.contains("scenarios/taylor_bar_coarse.ron: end_time: end time 1e300 s"),
+        "{err}"
+    );
+    assert!(
+        err.contains("e307 steps, more than the bound of 1.0e8") && err.contains("--force"),
+        "{err}"
+    );
+    assert_eq!(err.lines().count(), 1, "{err}");
+    assert!(!out.exists(), "the run must not have started");
+    // `check` refuses it the same way, and reports it with `--force`.
+    let (code, _, check_err) = slrkpm(&[
+        "check",
+        "scenarios/taylor_bar_coarse.ron",
+        "--set",
+        "end_time=1e300",
+    ]);
+    assert_eq!((code, check_err.as_str()), (1, err.as_str()));
+    let (code, stdout, err) = slrkpm(&[
+        "check",
+        "scenarios/taylor_bar_coarse.ron",
+        "--set",
+        "end_time=1e300",
+        "--force",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let dt = number_after(&stdout, "first time step", "step: ");
+    let steps = number_after(&stdout, "steps to end time", "about ");
+    assert!(
+        stdout.contains(&format!("about {:.1e} (bound 1.0e8)", (1e300 / dt).ceil())),
+        "{stdout}"
+    );
+    assert!((steps / (1e300 / dt) - 1.0).abs() < 0.05, "{steps} {dt}");
+    assert!(stdout.contains("over a bound (forced)"), "{stdout}");
+    // 8,460 nodes at 10 us per node-step, shared by the threads.
+    let years = number_after(&stdout, "estimated wall time", "time: ");
+    let threads = number_after(&stdout, "estimated wall time", "years on ");
+    let expected = steps * 10e-6 * 8460.0 / threads / (365.25 * 86400.0);
+    assert!((years / expected - 1.0).abs() < 0.05, "{stdout}");
+}
+
+/// A normal scenario's counts print as integers, with a wall time from the stated cost, and
+/// an output interval that records far more frames than anyone plots is refused naming it.
+#[test]
+fn check_reports_frames_and_wall_time() {
+    let (code, stdout, err) = slrkpm(&["check", "scenarios/taylor_bar_coarse.ron"]);
+    assert_eq!(code, 0, "{err}");
+    let steps = number_after(&stdout, "steps to end time", "about ");
+    assert!(
+        steps > 1000.0 && steps < 3000.0 && steps.fract() == 0.0,
+        "{stdout}"
+    );
+    // 80 us every 1 us: t = 0 and 80 frames.
+    assert!(
+        stdout.contains("recorded frames: about 81 (bound 100000)"),
+        "{stdout}"
+    );
+    assert!(stdout.contains("estimated wall time:"), "{stdout}");
+    let (code, _, err) = slrkpm(&[
+        "check",
+        "scenarios/taylor_bar_coarse.ron",
+        "--set",
+        "end_time=0.1",
+        "--set",
+        "output_interval=1e-12",
+    ]);
+    assert_eq!(code, 1);
+    assert!(
+        err.contains("taylor_bar_coarse.ron: output_interval: the run would record about 2.")
+            && err.contains("e6 frames, more than the bound of 100000"),
+        "{err}"
+    );
+}

@@ -846,3 +846,21 @@ fn johnson_cook_constants_are_range_checked() {
         &["finite"],
     );
 }
+
+/// Bodies in kernel contact need comparable spacings: a ball refined to 0.09 mm against
+/// boxes at 1 mm (a ratio of 11) is refused, naming the coarsest body's spacing and the
+/// finest body; at a ratio of 10 it is accepted.
+#[test]
+fn spacings_far_apart_are_rejected() {
+    let err = set(TWO_BOXES, &["bodies[ball].spacing=0.00009"]).expect_err("ratio 11");
+    let msg = err.to_string();
+    match &err {
+        ScenarioError::Invalid { field, .. } => assert_eq!(field, "bodies[1].spacing", "{msg}"),
+        other => panic!("expected Invalid, got {other:?}"),
+    }
+    assert!(
+        msg.contains("1.111e1 times the spacing 0.00009 of body `ball` (bodies[2]), more than 10"),
+        "{msg}"
+    );
+    set(TWO_BOXES, &["bodies[ball].spacing=0.0001"]).expect("ratio 10");
+}
