@@ -10,14 +10,14 @@ use std::sync::atomic::{AtomicBool, AtomicUsize};
 use std::sync::Arc;
 
 use signal_hook::consts::{SIGINT, SIGTERM};
+use slrkpm::check::{self, prepare};
 use slrkpm::checkpoint::{self, ScenarioSource};
-use slrkpm::geometry;
 use slrkpm::plot::plot;
 use slrkpm::record::{self, ColorBy, RecordOptions, DEFAULT_RERUN_URL};
 use slrkpm::report::{signal_name, Summary, COMMIT, VERSION};
 use slrkpm::run::{run_controlled, CheckpointPolicy, Resume, RunControl};
 use slrkpm::scenario;
-use slrkpm::solver::{estimated_memory_bytes, Simulation};
+use slrkpm::solver::Simulation;
 
 /// Explicit semi-Lagrangian RKPM for impact and penetration of solids.
 #[derive(Parser, Debug)]
@@ -64,13 +64,18 @@ enum Command {
         #[arg(long, value_name = "FILE")]
         mcap: Option<PathBuf>,
     },
-    /// Validate a scenario and print what a run would cost, without running it.
+    /// Validate a scenario and print what a run would cost, without running it: nodes,
+    /// time step, steps, recorded frames, MCAP size, memory and a rough wall time.
     Check {
         /// Scenario file (RON).
         file: PathBuf,
         /// Override a scalar of the scenario (repeatable).
         #[arg(long = "set", value_name = "PATH=VALUE")]
         overrides: Vec<String>,
+        /// Report a run that exceeds a bound on its size (as `run --force` would run it)
+        /// instead of refusing it.
+        #[arg(long)]
+        force: bool,
     },
 }
 
@@ -119,6 +124,10 @@ struct Outputs {
     /// Write a checkpoint every this many wall-clock seconds (the last two are kept).
     #[arg(long, value_name = "SECONDS")]
     checkpoint_every_wall: Option<f64>,
+    /// Run even if the run exceeds a bound on its size: more than 1e8 steps, 1e5
+    /// recorded frames or 100 GB of MCAP recording (see `slrkpm check`).
+    #[arg(long)]
+    force: bool,
 }
 
 fn main() -> ExitCode {
@@ -141,12 +150,9 @@ fn real_main() -> anyhow::Result<ExitCode> {
         } => {
             set_threads(outputs.threads)?;
             let text = scenario::read_text(&file)?;
-            let scenario = scenario::parse_str(&text, &file.display().to_string(), &overrides)?;
-            check_memory(&file, &scenario)?;
-            // The initial neighbour rows and shape functions are rebuilt by the first step;
-            // the check leaves the state as it found it.
-            let mut sim = Simulation::new(&scenario);
-            check_discretisation(&file, &mut sim)?;
+            let label = file.display().to_string();
+            let scenario = scenario::parse_str(&text, &label, &overrides)?;
+            let sim = prepare(&label, &scenario, outputs.force, !outputs.no_mcap)?;
             let out = outputs
                 .out
                 .clone()
@@ -190,8 +196,7 @@ fn real_main() -> anyhow::Result<ExitCode> {
             source.overrides.extend(overrides);
             let scenario = scenario::parse_str(&source.text, &source.file, &source.overrides)
                 .with_context(|| format!("{}: the scenario it holds", path.display()))?;
-            check_memory(Path::new(&source.file), &scenario)?;
-            let mut sim = Simulation::new(&scenario);
+            let mut sim = prepare(&source.file, &scenario, outputs.force, !outputs.no_mcap)?;
             let (step, time) = (saved.state.step, saved.state.time);
             sim.restore(saved.state)
                 .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
@@ -222,26 +227,12 @@ fn real_main() -> anyhow::Result<ExitCode> {
             }
             Ok(ExitCode::SUCCESS)
         }
-        Command::Check { file, overrides } => {
-            let scenario = scenario::load(&file, &overrides)?;
-            check_memory(&file, &scenario)?;
-            let mut sim = Simulation::new(&scenario);
-            check_discretisation(&file, &mut sim)?;
-            println!("{}: valid", file.display());
-            for body in &sim.bodies {
-                println!("  body '{}': {} nodes", body.name, body.nodes.len());
-            }
-            let steps = (scenario.end_time / sim.dt).ceil();
-            println!("  nodes: {}", sim.nodes());
-            println!("  first time step: {:.4e} s", sim.dt);
-            println!(
-                "  steps to end time {:.4e} s: about {steps:.0}",
-                scenario.end_time
-            );
-            println!(
-                "  estimated memory: {:.1} MiB",
-                sim.estimated_memory_bytes() / (1u64 << 20) as f64
-            );
+        Command::Check {
+            file,
+            overrides,
+            force,
+        } => {
+            println!("{}", check::check(&file, &overrides, force)?);
             Ok(ExitCode::SUCCESS)
         }
     }
@@ -427,18 +418,6 @@ fn print_results(s: &Summary) {
     }
 }
 
-/// Reject, with the file and field named, a discretisation whose shape functions cannot be
-/// built in the initial configuration.
-fn check_discretisation(file: &Path, sim: &mut Simulation) -> anyhow::Result<()> {
-    sim.check_initial_discretisation().map_err(|e| {
-        anyhow::anyhow!(
-            "{}: discretisation.support: the initial configuration cannot carry a linear RK \
-             basis: {e}; increase the support or refine the spacing",
-            file.display()
-        )
-    })
-}
-
 /// A scenario name made safe as a directory name under `out/` ([`record::file_stem`];
 /// `scenario` for an empty name).
 fn file_name(name: &str) -> String {
@@ -458,37 +437,4 @@ fn prepare_output_dir(dir: &Path) -> anyhow::Result<()> {
         .with_context(|| format!("output directory {} is not writable", dir.display()))?;
     let _ = std::fs::remove_file(probe);
     Ok(())
-}
-
-/// Refuse, before any particle is generated, a scenario whose run would need more memory than
-/// the machine has available (`MemAvailable` of `/proc/meminfo`, where it can be read).
-fn check_memory(file: &Path, scenario: &scenario::Scenario) -> anyhow::Result<()> {
-    let bodies: Vec<(f64, f64)> = scenario
-        .bodies
-        .iter()
-        .map(|b| (b.spacing, geometry::estimated_count(&b.shape, b.spacing)))
-        .collect();
-    let needed = estimated_memory_bytes(&scenario.discretisation, &bodies);
-    let Some(available) = available_memory_bytes() else {
-        return Ok(());
-    };
-    if needed > available {
-        let gib = (1u64 << 30) as f64;
-        anyhow::bail!(
-            "{}: bodies[*].spacing: a run would need about {:.1} GiB, more than the {:.1} GiB \
-             available; use a coarser spacing",
-            file.display(),
-            needed / gib,
-            available / gib
-        );
-    }
-    Ok(())
-}
-
-/// `MemAvailable` from `/proc/meminfo` in bytes, if the system reports it.
-fn available_memory_bytes() -> Option<f64> {
-    let info = std::fs::read_to_string("/proc/meminfo").ok()?;
-    let line = info.lines().find(|l| l.starts_with("MemAvailable:"))?;
-    let kib: f64 = line.split_whitespace().nth(1)?.parse().ok()?;
-    Some(kib * 1024.0)
 }
