@@ -61,8 +61,6 @@ pub struct RunProgress {
     pub history: Vec<HistoryRow>,
     /// The simulated time of the next recorded step (s).
     pub next_output: f64,
-    /// The simulated time of the next checkpoint by simulated time (s; infinite if none).
-    pub next_checkpoint: f64,
     /// Wall time of the time loop so far, over every resumed part (s).
     pub wall_seconds: f64,
     /// When the first part of the run started (UTC).
@@ -223,7 +221,6 @@ mod tests {
         let progress = RunProgress {
             history: Vec::new(),
             next_output: 1e-6,
-            next_checkpoint: f64::INFINITY,
             wall_seconds: 0.5,
             started: "2026-12-21T00:00:00Z".into(),
         };

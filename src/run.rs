@@ -175,7 +175,6 @@ pub fn run_controlled(
         None => RunProgress {
             history: Vec::new(),
             next_output: scenario.output_interval,
-            next_checkpoint: policy.and_then(|p| p.every).unwrap_or(f64::INFINITY),
             wall_seconds: 0.0,
             started: utc_timestamp(
                 std::time::SystemTime::now()
@@ -185,6 +184,13 @@ pub fn run_controlled(
         },
     };
     let wall_before = run.wall_seconds;
+    // This run's own checkpoint schedule, whatever the resumed one's was.
+    let checkpoint_after = |t: f64| {
+        policy
+            .and_then(|p| p.every)
+            .map_or(f64::INFINITY, |every| ((t / every).floor() + 1.0) * every)
+    };
+    let mut next_checkpoint = checkpoint_after(sim.time);
     let probe = scenario.penetration.as_ref().map(|spec| {
         let index = |name: &str| {
             sim.bodies
@@ -237,15 +243,13 @@ pub fn run_controlled(
             .as_ref()
             .map_or(0, |s| s.load(Ordering::SeqCst));
         if let Some(policy) = policy {
-            let due = sim.time >= run.next_checkpoint
+            let due = sim.time >= next_checkpoint
                 || policy
                     .every_wall
                     .is_some_and(|s| last_checkpoint_wall.elapsed().as_secs_f64() >= s);
             if due || signal != 0 {
-                if let Some(every) = policy.every {
-                    if sim.time >= run.next_checkpoint {
-                        run.next_checkpoint = ((sim.time / every).floor() + 1.0) * every;
-                    }
+                if sim.time >= next_checkpoint {
+                    next_checkpoint = checkpoint_after(sim.time);
                 }
                 run.wall_seconds = wall_before + start.elapsed().as_secs_f64();
                 if let Err(e) = checkpoints.write(policy, &sim, &run) {

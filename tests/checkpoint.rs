@@ -545,7 +545,19 @@ fn bad_checkpoints_get_one_clear_error() {
         assert!(err.contains(reason), "{reason}: {err}");
         assert!(!err.contains("panicked"), "{err}");
     }
-    // A later end time is a change resume takes.
+    // A later end time is a change resume takes; the resumed run writes checkpoints only
+    // when asked to (not on the stopped run's schedule) and when stopped.
     let (code, _, err) = resume(Path::new(&good), &["--set", "end_time=0.2e-6"]);
     assert_eq!(code, 0, "{err}");
+    let checkpoints = std::fs::read_dir(dir.join("resumed"))
+        .unwrap()
+        .filter(|e| {
+            e.as_ref()
+                .unwrap()
+                .path()
+                .extension()
+                .is_some_and(|x| x == "slrkpm")
+        })
+        .count();
+    assert_eq!(checkpoints, 0);
 }
