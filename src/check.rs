@@ -349,9 +349,12 @@ pub fn count(x: f64) -> String {
     }
 }
 
-/// Bytes in MB, GB or TB (powers of ten), scientific beyond.
+/// Bytes in MB, GB or TB (powers of ten), scientific beyond; an estimate past the largest
+/// `f64` says so.
 fn bytes(x: f64) -> String {
-    if x < 1e9 {
+    if x.is_infinite() {
+        format!("more than {:.1e} TB", f64::MAX / 1e12)
+    } else if x < 1e9 {
         format!("{:.0} MB", x / 1e6)
     } else if x < 1e12 {
         format!("{:.1} GB", x / 1e9)
@@ -393,6 +396,7 @@ mod tests {
         assert_eq!(duration(3.0e300 * 365.25 * 86400.0), "3.0e300 years");
         assert_eq!(bytes(578e6), "578 MB");
         assert_eq!(bytes(2.5e15), "2500 TB");
+        assert_eq!(bytes(f64::INFINITY), "more than 1.8e296 TB");
     }
 
     #[test]
