@@ -197,7 +197,7 @@ fn real_main() -> anyhow::Result<ExitCode> {
             let scenario = scenario::parse_str(&source.text, &source.file, &source.overrides)
                 .with_context(|| format!("{}: the scenario it holds", path.display()))?;
             let mut sim = prepare(&source.file, &scenario, outputs.force, !outputs.no_mcap)?;
-            let (step, time) = (saved.state.step, saved.state.time);
+            let step = saved.state.step;
             sim.restore(saved.state)
                 .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
             let out = outputs.out.clone().unwrap_or_else(|| {
@@ -208,8 +208,6 @@ fn real_main() -> anyhow::Result<ExitCode> {
             let resume = Resume {
                 checkpoint: path,
                 progress: saved.progress,
-                step,
-                time,
             };
             execute(sim, &scenario, source, &out, &outputs, Some(resume))
         }

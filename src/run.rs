@@ -140,17 +140,14 @@ pub struct CheckpointPolicy {
 }
 
 /// A run continued from a checkpoint: its file, and the progress the checkpoint holds
-/// (the simulation given to the loop holds its state, [`Simulation::restore`]).
+/// (the simulation given to the loop holds its state, [`Simulation::restore`], and with it
+/// the checkpoint's step and time).
 #[derive(Clone, Debug)]
 pub struct Resume {
     /// The checkpoint file.
     pub checkpoint: PathBuf,
     /// The time loop's progress at the checkpoint.
     pub progress: RunProgress,
-    /// The checkpoint's step.
-    pub step: u64,
-    /// The checkpoint's simulated time (s).
-    pub time: f64,
 }
 
 /// Run `sim` as [`run_recorded`] does, under `control`. A stopped run ends with status
@@ -184,6 +181,11 @@ pub fn run_controlled(
         },
     };
     let wall_before = run.wall_seconds;
+    let resumed_from = control.resume.as_ref().map(|r| ResumedFrom {
+        checkpoint: r.checkpoint.display().to_string(),
+        step: sim.step,
+        time: sim.time,
+    });
     // This run's own checkpoint schedule, whatever the resumed one's was.
     let checkpoint_after = |t: f64| {
         policy
@@ -278,11 +280,7 @@ pub fn run_controlled(
         }),
         stopped_by,
         checkpoint: checkpoints.last().map(|p| p.display().to_string()),
-        resumed_from: control.resume.as_ref().map(|r| ResumedFrom {
-            checkpoint: r.checkpoint.display().to_string(),
-            step: r.step,
-            time: r.time,
-        }),
+        resumed_from,
     };
     let summary = summarise(
         scenario,

@@ -162,8 +162,6 @@ fn resumed_source_is_bitwise(
         let resume = Resume {
             checkpoint: path.clone(),
             progress: saved.progress,
-            step,
-            time,
         };
         let resumed = run(
             sim,
