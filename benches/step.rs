@@ -49,11 +49,11 @@ fn stages(c: &mut Criterion) {
         let prepared = sim.clone();
         group.throughput(Throughput::Elements(sim.nodes() as u64));
         let id = |stage: &str| BenchmarkId::new(format!("{stage}/{integration}"), label);
-        // A fresh k-d tree search at the scheme's radius, and the solver's neighbour stage
+        // A fresh cell-list search at the scheme's radius, and the solver's neighbour stage
         // (Verlet candidates filtered; here the candidates stay valid, so no new search).
         let groups = sim.search_groups();
         let mut list = NeighbourList::default();
-        group.bench_function(id("kdtree_search"), |b| {
+        group.bench_function(id("cell_search"), |b| {
             b.iter(|| list.build(&sim.particles.position, &groups))
         });
         group.bench_function(id("neighbours"), |b| b.iter(|| sim.rebuild_neighbours()));
@@ -92,7 +92,7 @@ fn contact(c: &mut Criterion) {
         }
         group.throughput(Throughput::Elements(sim.nodes() as u64));
         let prepared = sim.clone();
-        // The contact stage with a fresh candidate search (k-d tree), as at a step whose
+        // The contact stage with a fresh candidate search (cell list), as at a step whose
         // nodes have used up the skin, and with the candidates of the last step reused, as
         // at the other steps (here they stay valid, so no new search).
         let fresh = KernelContact::new(

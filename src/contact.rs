@@ -12,8 +12,8 @@
 //!    than the pair's kernel radius `a_IJ = (a_A + a_B) / 2`, so that the pair kernel
 //!    `W_IJ = phi_{a_IJ}(x_I - x_J) / int phi_{a_IJ} dV` (normalised to unit integral, as an
 //!    interpolation across the interface needs) is symmetric.
-//!    The pairs are filtered by distance, each step, from candidate rows that a k-d tree
-//!    search (kiddo) gives with a radius enlarged by a skin, and that are kept until some
+//!    The pairs are filtered by distance, each step, from candidate rows that a cell-list
+//!    search ([`crate::neighbours::cells`]) gives with a radius enlarged by a skin, and that are kept until some
 //!    node has moved far enough for a pair to cross it (a Verlet list, as for the
 //!    neighbour lists, [`crate::neighbours::VerletSearch`]); the rows are those of a fresh
 //!    search, in the same order.
@@ -94,14 +94,13 @@
 //!    motion as a whole, with the body's mass, is far slower).
 
 use glam::{DMat3, DQuat, DVec3};
-use kiddo::{ImmutableKdTree, SquaredEuclidean};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use crate::geometry;
 use crate::geometry::Shape;
 use crate::kernel::Kernel;
-use crate::neighbours::{largest_move, NeighbourList, SKIN_FRACTION};
+use crate::neighbours::{largest_move, CellList, NeighbourList, SKIN_FRACTION};
 use crate::particles::{Body, Particles};
 
 /// Rows of candidates handled by one parallel task.
@@ -285,7 +284,7 @@ struct ContactCandidates {
 }
 
 impl ContactCandidates {
-    /// Search again (k-d tree) unless the candidates of the last search still cover the
+    /// Search again (cell list) unless the candidates of the last search still cover the
     /// present configuration.
     fn update(
         &mut self,
@@ -301,7 +300,7 @@ impl ContactCandidates {
         if covered {
             return;
         }
-        // A k-d tree search over the candidates (kiddo).
+        // A cell-list search over the candidates.
         let n = x.len();
         let skin = SKIN_FRACTION * r_max;
         let margin = 2.0 * r_max + skin;
@@ -326,27 +325,17 @@ impl ContactCandidates {
         self.reference.extend_from_slice(x);
         self.r_max = r_max;
         if self.nodes.is_empty() {
-            self.rows.assemble(n, Vec::new());
+            self.rows.assemble(n, &mut []);
             return;
         }
         self.searches += 1;
         let candidates = &self.nodes;
-        let points: Vec<[f64; 3]> = candidates
-            .iter()
-            .map(|&i| x[i as usize].to_array())
-            .collect();
-        let tree: ImmutableKdTree<f64, 3> = ImmutableKdTree::new_from_slice(&points)
-            .expect("a non-empty slice of finite points builds a tree");
-        let r2 = (r_max + skin).powi(2);
-        let rows: Vec<(usize, Vec<u32>, Vec<u32>)> = candidates
+        let cells = CellList::new(x, candidates, r_max + skin);
+        let mut rows: Vec<(usize, Vec<u32>, Vec<u32>)> = candidates
             .par_iter()
             .map(|&i| {
                 let mut hits = Vec::new();
-                tree.query(&x[i as usize].to_array())
-                    .within::<SquaredEuclidean<f64>>(r2)
-                    .exclusive_boundaries()
-                    .unsorted()
-                    .visit(|hit| hits.push(candidates[hit.item as usize]));
+                cells.within(x[i as usize], r_max + skin, &mut hits);
                 let a = particles.body[i as usize] as usize;
                 if bodies[a].rigid() {
                     hits.retain(|&j| particles.body[j as usize] as usize != a);
@@ -355,12 +344,12 @@ impl ContactCandidates {
                 (i as usize, vec![hits.len() as u32], hits)
             })
             .collect();
-        self.rows.assemble(n, rows);
+        self.rows.assemble(n, &mut rows);
     }
 }
 
 impl KernelContact {
-    /// Contact candidate searches done so far (k-d tree searches; in the other steps the
+    /// Contact candidate searches done so far (cell-list searches; in the other steps the
     /// candidates of the last one are reused, see the module docs).
     pub fn searches(&self) -> u64 {
         self.candidates.searches
@@ -588,7 +577,7 @@ impl KernelContact {
             }
             rows.extend(out);
         }
-        self.rows.assemble(n, rows);
+        self.rows.assemble(n, &mut rows);
     }
 
     /// Steps 3–5 of the module docs: the contact strain rate, the trial contact stress and

@@ -258,10 +258,10 @@ pub struct Summary {
     pub stage_seconds: BTreeMap<String, f64>,
     /// Neighbour pairs in the last list (mean per node).
     pub mean_neighbours: f64,
-    /// Steps whose neighbour stage ran a k-d tree search (the others filtered the Verlet
+    /// Steps whose neighbour stage ran a cell-list search (the others filtered the Verlet
     /// candidates).
     pub neighbour_searches: u64,
-    /// Steps whose contact stage ran a k-d tree search for its candidates (the others
+    /// Steps whose contact stage ran a cell-list search for its candidates (the others
     /// reused them, or had none, [`crate::contact`]).
     pub contact_searches: u64,
     /// Cylinder (Taylor-bar) metrics per body.

@@ -188,20 +188,23 @@ pub struct Separations {
 impl Separations {
     /// Fill with `x0 - positions[j]` for `j` in `nodes`.
     pub fn fill(&mut self, x0: DVec3, nodes: &[u32], positions: &[DVec3]) {
-        self.x.clear();
-        self.y.clear();
-        self.z.clear();
-        for &j in nodes {
-            let r = x0 - positions[j as usize];
-            self.x.push(r.x);
-            self.y.push(r.y);
-            self.z.push(r.z);
-        }
         self.len = nodes.len();
         let padded = self.padded_len();
-        self.x.resize(padded, FAR);
-        self.y.resize(padded, FAR);
-        self.z.resize(padded, FAR);
+        // Sized first and written by index: pushing would test the capacity per entry.
+        for component in [&mut self.x, &mut self.y, &mut self.z] {
+            component.resize(padded, FAR);
+            component[nodes.len()..].fill(FAR);
+        }
+        let (xs, ys, zs) = (&mut self.x[..], &mut self.y[..], &mut self.z[..]);
+        for (((x, y), z), &j) in xs
+            .iter_mut()
+            .zip(ys.iter_mut())
+            .zip(zs.iter_mut())
+            .zip(nodes)
+        {
+            let r = x0 - positions[j as usize];
+            (*x, *y, *z) = (r.x, r.y, r.z);
+        }
     }
 
     /// Length of the padded arrays (and of the value buffers the evaluation routines take).

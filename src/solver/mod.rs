@@ -197,7 +197,7 @@ impl Simulation {
     /// Advance one step `t^n -> t^{n+1}`: one call per stage of DESIGN.md §2, each timed.
     pub fn step(&mut self) -> Result<(), StepError> {
         self.timed(Stage::Move, Self::move_nodes);
-        // Chokepoint before the search: a non-finite position must not reach the k-d tree.
+        // Chokepoint before the search: a non-finite position must not reach the cell list.
         self.timed(Stage::Measure, Self::check_finite)?;
         self.timed(Stage::Neighbours, Self::rebuild_neighbours);
         self.timed(Stage::ShapeFunctions, |s| {
@@ -244,7 +244,7 @@ impl Simulation {
     }
 
     /// [`Stage::Neighbours`]: exact fixed-radius neighbour rows per body in the current
-    /// configuration, with the radius the integration scheme needs (k-d tree candidates
+    /// configuration, with the radius the integration scheme needs (cell-list candidates
     /// with a Verlet skin).
     ///
     /// With particles spread over ranks, the ghost layer one search radius thick is
@@ -374,7 +374,7 @@ impl Simulation {
         self.operator.constant_basis_nodes
     }
 
-    /// k-d tree candidate searches so far (the other steps filter the candidates).
+    /// Cell-list candidate searches so far (the other steps filter the candidates).
     pub fn neighbour_searches(&self) -> u64 {
         self.search.searches
     }

@@ -2,26 +2,27 @@
 //! (DESIGN.md §2.2).
 //!
 //! Row `i` of a [`NeighbourList`] holds every node `j` of the same group (body) with
-//! `|x_j - x_i| < radius` of that group, `i` itself included. The k-d tree search
-//! ([`NeighbourList::build`], kiddo) is what the solver uses; [`NeighbourList::build_brute_force`]
-//! is its slow, obvious twin for tests.
-//!
-//! Rows from [`NeighbourList::build`] are in whatever order the tree yields, which is
-//! deterministic for a given configuration; the solver's rows ([`VerletSearch`]) are sorted
-//! by node index. Either way sums over rows are reproducible whatever the number of threads.
+//! `|x_j - x_i| < radius` of that group, `i` itself included, by ascending node index (nodes
+//! generated on a lattice are stored in lattice order, so sorted rows read positions in
+//! runs, and sums over rows are reproducible whatever the number of threads). The cell-list
+//! search ([`NeighbourList::build`], [`cells`]) is what the solver uses;
+//! [`NeighbourList::build_brute_force`] is its slow, obvious twin for tests.
 //!
 //! The solver keeps the exact lists of the current configuration every step through a
-//! [`VerletSearch`]: the k-d tree is queried with a radius enlarged by a skin, and each step
-//! the exact rows are filtered out of those candidate rows by distance. The candidates are
-//! searched again only when some node has moved far enough for a pair to cross the skin
+//! [`VerletSearch`]: the cell list is searched with a radius enlarged by a skin, and each
+//! step the exact rows are filtered out of those candidate rows by distance. The candidates
+//! are searched again only when some node has moved far enough for a pair to cross the skin
 //! (the Verlet list of Verlet 1967; Allen & Tildesley, *Computer Simulation of Liquids*,
 //! §5.3), so the lists are the same as a fresh search would give, at a fraction of its cost.
 
 use std::ops::Range;
 
+pub mod cells;
+
 use glam::DVec3;
-use kiddo::{ImmutableKdTree, SquaredEuclidean};
 use rayon::prelude::*;
+
+pub use cells::CellList;
 
 /// Compressed sparse row neighbour lists: the neighbours of node `i` are
 /// `indices[offsets[i]..offsets[i + 1]]`. Per-pair data (shape-function gradients) is
@@ -70,50 +71,28 @@ impl NeighbourList {
         self.offsets[i]..self.offsets[i + 1]
     }
 
-    /// Sort every row by node index (nodes generated on a lattice are stored in lattice
-    /// order, so sorted rows read positions in runs).
-    pub fn sort_rows(&mut self) {
-        let rows = split_rows_mut(&mut self.indices, &self.offsets);
-        rows.into_par_iter().for_each(|row| row.sort_unstable());
+    /// Rebuild the lists with a cell list per group ([`cells`]), in parallel over rows;
+    /// rows are sorted by node index. `points` holds all nodes; nodes outside every group
+    /// get empty rows.
+    pub fn build(&mut self, points: &[DVec3], groups: &[SearchGroup]) {
+        self.build_with(points, groups, &mut RowBuffers::default());
     }
 
-    /// Rebuild the lists with a k-d tree (kiddo) per group, in parallel over rows.
-    /// `points` holds all nodes; nodes outside every group get empty rows.
-    pub fn build(&mut self, points: &[DVec3], groups: &[SearchGroup]) {
-        let mut chunks: Vec<(usize, Vec<u32>, Vec<u32>)> = Vec::new();
-        for group in groups {
-            let local: Vec<[f64; 3]> = points[group.nodes.clone()]
-                .iter()
-                .map(|p| p.to_array())
-                .collect();
-            if local.is_empty() {
-                continue;
-            }
-            let tree: ImmutableKdTree<f64, 3> = ImmutableKdTree::new_from_slice(&local)
-                .expect("a non-empty slice of finite points builds a tree");
-            let r2 = group.radius * group.radius;
-            let base = group.nodes.start;
-            let group_chunks: Vec<(usize, Vec<u32>, Vec<u32>)> = local
-                .par_chunks(ROWS_PER_TASK)
-                .enumerate()
-                .map(|(c, rows)| {
-                    let mut counts = Vec::with_capacity(rows.len());
-                    let mut found = Vec::with_capacity(rows.len() * 128);
-                    for p in rows {
-                        let before = found.len();
-                        tree.query(p)
-                            .within::<SquaredEuclidean<f64>>(r2)
-                            .exclusive_boundaries()
-                            .unsorted()
-                            .visit(|hit| found.push(base as u32 + hit.item));
-                        counts.push((found.len() - before) as u32);
-                    }
-                    (base + c * ROWS_PER_TASK, counts, found)
-                })
-                .collect();
-            chunks.extend(group_chunks);
-        }
-        self.assemble(points.len(), chunks);
+    /// [`Self::build`] with buffers kept by the caller from one search to the next.
+    fn build_with(&mut self, points: &[DVec3], groups: &[SearchGroup], buffers: &mut RowBuffers) {
+        let cells: Vec<CellList> = groups
+            .iter()
+            .map(|g| {
+                let ids: Vec<u32> = g.nodes.clone().map(|i| i as u32).collect();
+                CellList::new(points, &ids, g.radius)
+            })
+            .collect();
+        buffers.fill(groups, |group, i, found| {
+            let before = found.len();
+            cells[group].within(points[i], groups[group].radius, found);
+            found[before..].sort_unstable();
+        });
+        self.assemble(points.len(), &mut buffers.tasks);
     }
 
     /// The brute-force twin of [`NeighbourList::build`]: every pair of each group is tested.
@@ -135,14 +114,14 @@ impl NeighbourList {
             }
             chunks.push((group.nodes.start, counts, found));
         }
-        self.assemble(points.len(), chunks);
+        self.assemble(points.len(), &mut chunks);
     }
 
     /// Lay out per-chunk results `(first row, row counts, indices)` as CSR.
-    pub(crate) fn assemble(&mut self, nodes: usize, mut chunks: Vec<(usize, Vec<u32>, Vec<u32>)>) {
+    pub(crate) fn assemble(&mut self, nodes: usize, chunks: &mut [RowChunk]) {
         chunks.sort_by_key(|c| c.0);
         let mut counts = vec![0u32; nodes];
-        for (first, c, _) in &chunks {
+        for (first, c, _) in chunks.iter() {
             counts[*first..*first + c.len()].copy_from_slice(c);
         }
         self.offsets.clear();
@@ -153,15 +132,81 @@ impl NeighbourList {
             total += *c as usize;
             self.offsets.push(total);
         }
-        self.indices.clear();
-        self.indices.reserve(total);
         // Chunks are sorted by first row and cover disjoint, increasing row ranges, so
-        // appending them in order lays rows out in node order; rows of nodes in no group
-        // are empty and contribute nothing.
-        for (_, _, found) in chunks {
-            self.indices.extend_from_slice(&found);
+        // laying them end to end puts rows in node order; rows of nodes in no group are
+        // empty and contribute nothing. (Resized, not cleared: only growth is zeroed.)
+        self.indices.resize(total, 0);
+        let mut rest = self.indices.as_mut_slice();
+        let mut destinations = Vec::with_capacity(chunks.len());
+        for (_, _, found) in chunks.iter() {
+            let (head, tail) = rest.split_at_mut(found.len());
+            destinations.push(head);
+            rest = tail;
         }
+        destinations
+            .into_par_iter()
+            .zip(&*chunks)
+            .for_each(|(to, (_, _, found))| to.copy_from_slice(found));
     }
+}
+
+/// Rows of one task, as [`NeighbourList::assemble`] lays them out: first row, row lengths,
+/// the rows end to end.
+pub(crate) type RowChunk = (usize, Vec<u32>, Vec<u32>);
+
+/// Rows built in parallel tasks of [`ROWS_PER_TASK`] rows, into buffers kept from one
+/// build to the next: fresh buffers of this size would be fresh pages from the system at
+/// every build, and zeroing them cost as much as the distance tests.
+#[derive(Clone, Debug, Default)]
+struct RowBuffers {
+    tasks: Vec<RowChunk>,
+}
+
+impl RowBuffers {
+    /// For every row `i` of every group `g`, `row(g, i, found)` appends row `i` to `found`.
+    fn fill(&mut self, groups: &[SearchGroup], row: impl Fn(usize, usize, &mut Vec<u32>) + Sync) {
+        let tasks: Vec<(usize, Range<usize>)> = groups
+            .iter()
+            .enumerate()
+            .flat_map(|(g, group)| {
+                let nodes = group.nodes.clone();
+                nodes
+                    .clone()
+                    .step_by(ROWS_PER_TASK)
+                    .map(move |start| (g, start..(start + ROWS_PER_TASK).min(nodes.end)))
+            })
+            .collect();
+        self.tasks.resize_with(tasks.len(), Default::default);
+        self.tasks
+            .par_iter_mut()
+            .zip(&tasks)
+            .for_each(|((first, counts, found), (g, rows))| {
+                *first = rows.start;
+                counts.clear();
+                found.clear();
+                for i in rows.clone() {
+                    let before = found.len();
+                    row(*g, i, found);
+                    counts.push((found.len() - before) as u32);
+                }
+            });
+    }
+}
+
+/// Append to `found` the nodes of `candidates` closer to `x` than `sqrt(r2)`, in their
+/// order. Branch-free: every candidate is written and the count advances by the test's
+/// outcome, so that the half of the candidates that fail costs no mispredicted branch.
+#[inline]
+fn push_within(found: &mut Vec<u32>, candidates: &[u32], points: &[DVec3], x: DVec3, r2: f64) {
+    let start = found.len();
+    found.resize(start + candidates.len(), 0);
+    let slots = &mut found[start..];
+    let mut count = 0;
+    for &j in candidates {
+        slots[count] = j;
+        count += usize::from(x.distance_squared(points[j as usize]) < r2);
+    }
+    found.truncate(start + count);
 }
 
 /// Split a CSR-aligned array into one mutable slice per row.
@@ -198,7 +243,7 @@ pub fn largest_move(now: &[DVec3], then: &[DVec3]) -> f64 {
         .sqrt()
 }
 
-/// Exact fixed-radius lists each step, filtered from k-d tree candidate lists with a skin.
+/// Exact fixed-radius lists each step, filtered from cell-list candidate lists with a skin.
 #[derive(Clone, Debug, Default, serde::Serialize, serde::Deserialize)]
 pub struct VerletSearch {
     /// Candidate rows at radius `radius + skin` about the reference positions.
@@ -209,6 +254,9 @@ pub struct VerletSearch {
     candidate_radii: Vec<f64>,
     /// Candidate searches done so far.
     pub searches: u64,
+    /// The search's and the filter's buffers.
+    #[serde(skip)]
+    buffers: RowBuffers,
 }
 
 /// Skin of the candidate lists as a fraction of the search radius.
@@ -216,7 +264,7 @@ pub const SKIN_FRACTION: f64 = 0.25;
 
 impl VerletSearch {
     /// Write into `out` the exact lists of `points` for `groups`, searching candidates again
-    /// with the k-d tree only when needed. Row `i` holds the nodes closer than
+    /// with the cell list only when needed. Row `i` holds the nodes closer than
     /// `row_radius(i)`, capped at its group's radius (with `row_radius` equal to the group
     /// radius these are the rows of [`NeighbourList::build`], up to order).
     pub fn update(
@@ -234,8 +282,8 @@ impl VerletSearch {
                     radius: g.radius * (1.0 + SKIN_FRACTION),
                 })
                 .collect();
-            self.candidates.build(points, &enlarged);
-            self.candidates.sort_rows();
+            self.candidates
+                .build_with(points, &enlarged, &mut self.buffers);
             self.reference.clear();
             self.reference.extend_from_slice(points);
             self.candidate_radii = enlarged.iter().map(|g| g.radius).collect();
@@ -260,38 +308,18 @@ impl VerletSearch {
 
     /// Exact rows from the candidate rows.
     fn filter(
-        &self,
+        &mut self,
         points: &[DVec3],
         groups: &[SearchGroup],
         row_radius: &(dyn Fn(usize) -> f64 + Sync),
         out: &mut NeighbourList,
     ) {
-        let mut chunks = Vec::new();
-        for g in groups {
-            let rows: Vec<usize> = g.nodes.clone().collect();
-            let group_chunks: Vec<(usize, Vec<u32>, Vec<u32>)> = rows
-                .par_chunks(ROWS_PER_TASK)
-                .map(|rows| {
-                    let mut counts = Vec::with_capacity(rows.len());
-                    let mut found = Vec::with_capacity(rows.len() * 128);
-                    for &i in rows {
-                        let before = found.len();
-                        let xi = points[i];
-                        let r2 = row_radius(i).min(g.radius).powi(2);
-                        found.extend(
-                            self.candidates
-                                .row(i)
-                                .iter()
-                                .filter(|&&j| xi.distance_squared(points[j as usize]) < r2),
-                        );
-                        counts.push((found.len() - before) as u32);
-                    }
-                    (rows[0], counts, found)
-                })
-                .collect();
-            chunks.extend(group_chunks);
-        }
-        out.assemble(points.len(), chunks);
+        let candidates = &self.candidates;
+        self.buffers.fill(groups, |group, i, found| {
+            let r2 = row_radius(i).min(groups[group].radius).powi(2);
+            push_within(found, candidates.row(i), points, points[i], r2);
+        });
+        out.assemble(points.len(), &mut self.buffers.tasks);
     }
 }
 
@@ -316,10 +344,10 @@ mod tests {
             .collect()
     }
 
-    /// The k-d tree lists equal the brute-force lists on random clouds in two groups,
+    /// The cell-list lists equal the brute-force lists on random clouds in two groups,
     /// including pairs placed at 0.999 and 1.001 of the radius (just inside / just outside).
     #[test]
-    fn kdtree_agrees_with_brute_force() {
+    fn cell_list_agrees_with_brute_force() {
         let mut seed = 7;
         let mut points: Vec<DVec3> = (0..1500)
             .map(|_| DVec3::new(lcg(&mut seed), lcg(&mut seed), lcg(&mut seed)))
@@ -349,8 +377,9 @@ mod tests {
         let (mut fast, mut slow) = (NeighbourList::default(), NeighbourList::default());
         fast.build(&points, &groups);
         slow.build_brute_force(&points, &groups);
+        // Both sort their rows by index: the lists are equal entry for entry.
         assert_eq!(fast.offsets, slow.offsets);
-        assert_eq!(sorted_rows(&fast), sorted_rows(&slow));
+        assert_eq!(fast.indices, slow.indices);
         assert!(fast.row(0).contains(&0));
     }
 
