@@ -120,19 +120,23 @@ fn invert(
     covering_nodes: usize,
     max_condition: f64,
 ) -> Result<DMat4, SingularMoment> {
-    let det = m.determinant();
     let fail = |condition| SingularMoment {
         point,
         covering_nodes,
         condition,
         basis_terms: 4,
     };
-    if covering_nodes < 4 || det.abs() <= f64::MIN_POSITIVE || !det.is_finite() {
+    if covering_nodes < 4 {
         return Err(fail(f64::INFINITY));
     }
+    // A singular matrix has no finite inverse: no separate determinant is needed to refuse
+    // it.
     let inv = m.inverse();
     let condition = norm1(m) * norm1(&inv);
-    if condition.is_nan() || condition > max_condition {
+    if !inv.is_finite() || !condition.is_finite() {
+        return Err(fail(f64::INFINITY));
+    }
+    if condition > max_condition {
         return Err(fail(condition));
     }
     Ok(inv)
@@ -312,14 +316,25 @@ fn lane_kernel_values(
     offset: DVec3,
     inv_a: f64,
 ) -> Option<([[f64; LANES]; 3], [f64; LANES])> {
-    let (sx, sy, sz) = (&separations.x, &separations.y, &separations.z);
+    // One bounds check per chunk: indexing `x[base + l]` would check each lane and load
+    // the lanes one by one.
+    let chunk = |c: &[f64]| -> [f64; LANES] {
+        c[base..base + LANES]
+            .try_into()
+            .expect("a lane chunk of the padded arrays")
+    };
+    let (sx, sy, sz) = (
+        chunk(&separations.x),
+        chunk(&separations.y),
+        chunk(&separations.z),
+    );
     let mut u = [0.0; LANES];
     let mut v = [0.0; LANES];
     let mut w = [0.0; LANES];
     for l in 0..LANES {
-        u[l] = (sx[base + l] + offset.x) * inv_a;
-        v[l] = (sy[base + l] + offset.y) * inv_a;
-        w[l] = (sz[base + l] + offset.z) * inv_a;
+        u[l] = (sx[l] + offset.x) * inv_a;
+        v[l] = (sy[l] + offset.y) * inv_a;
+        w[l] = (sz[l] + offset.z) * inv_a;
     }
     let mut z2 = [0.0; LANES];
     for l in 0..LANES {
@@ -508,11 +523,20 @@ fn gradients_with(
     let mut sums = [[[0.0f64; LANES]; 10]; 4];
     let mut covering = 0usize;
     for base in (0..n).step_by(LANES) {
+        // One bounds check per chunk (as in `lane_kernel_values`).
+        let chunk = |c: &[f64]| -> [f64; LANES] {
+            c[base..base + LANES]
+                .try_into()
+                .expect("a lane chunk of the padded arrays")
+        };
+        let (cx, cy, cz) = (chunk(sx), chunk(sy), chunk(sz));
+        let chunk_values: &mut [f64; LANES] = (&mut values[base..base + LANES])
+            .try_into()
+            .expect("a lane chunk of the padded values");
         for l in 0..LANES {
-            let k = base + l;
             let (u, phi, g) =
-                kernel_sample(&profile, DVec3::new(sx[k], sy[k], sz[k]), radius, inv_a);
-            values[base + l] = phi;
+                kernel_sample(&profile, DVec3::new(cx[l], cy[l], cz[l]), radius, inv_a);
+            chunk_values[l] = phi;
             covering += (phi > 0.0) as usize;
             let mono = [
                 1.0,
