@@ -499,6 +499,16 @@ impl KernelContact {
                 for &i in rows {
                     let i = i as usize;
                     let a = particles.body[i] as usize;
+                    // A candidate with no partner closer than the pair radius is not in
+                    // contact: its level-set sums would be computed for nothing.
+                    let in_contact = candidates.rows.row(i).iter().any(|&j| {
+                        let b = particles.body[j as usize] as usize;
+                        interacts(a, b)
+                            && (x[i] - x[j as usize]).length() < this.pair(a, b).0.radius
+                    });
+                    if !in_contact {
+                        continue;
+                    }
                     let own = &bodies[a].kernel;
                     let own_norm = this.pair(a, a).1;
                     let mut overlap = 0.0;
