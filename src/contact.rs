@@ -13,10 +13,10 @@
 //!    `W_IJ = phi_{a_IJ}(x_I - x_J) / int phi_{a_IJ} dV` (normalised to unit integral, as an
 //!    interpolation across the interface needs) is symmetric.
 //!    The pairs are filtered by distance, each step, from candidate rows that a cell-list
-//!    search ([`crate::neighbours::cells`]) gives with a radius enlarged by a skin, and that are kept until some
-//!    node has moved far enough for a pair to cross it (a Verlet list, as for the
-//!    neighbour lists, [`crate::neighbours::VerletSearch`]); the rows are those of a fresh
-//!    search, in the same order.
+//!    search ([`crate::neighbours::cells`]) gives with a radius enlarged by a skin, and
+//!    that are kept until some node has moved far enough for a pair to cross it (a Verlet
+//!    list, as for the neighbour lists, [`crate::neighbours::VerletSearch`]); the rows are
+//!    those of a fresh search, in the same order.
 //! 2. **Contact normal.** Between deformable bodies, from a level set (Chi et al. 2015): the
 //!    RK interpolant of body id, with the constant basis (the Shepard interpolant, whose
 //!    values stay in [0, 1]), `phi_A(x) = sum_K W_A(x - x_K) c_K / sum_K W_A(x - x_K)`,

@@ -47,7 +47,7 @@
 //! the late failure of VC-NSNI at CFL 0.8 on the full-resolution kernel-contact wall
 //! (45.4 µs, with the bar at rest; README, "The wall").
 //!
-//! The runs go one at a time ([`one_bar_at_a_time`]); the file takes about ten minutes in a
+//! The runs go one at a time ([`one_bar_at_a_time`]); the file takes about 6.5 minutes in a
 //! release build.
 
 use std::ops::Range;
