@@ -14,7 +14,7 @@ use crate::scenario::{self, Scenario, ScenarioError};
 use crate::solver::{estimated_memory_bytes, Simulation};
 
 /// Largest number of time steps a run may take without `--force`. At the measured cost of
-/// [`SECONDS_PER_NODE_STEP`], 1e8 steps of even a 1,000-node body are about 12 days on one
+/// [`SECONDS_PER_NODE_STEP`], 1e8 steps of even a 1,000-node body are about 6 days on one
 /// thread; more is almost always a mistyped `end_time` (or a `cfl` or spacing far off).
 pub const MAX_STEPS: f64 = 1e8;
 
@@ -32,10 +32,11 @@ pub const MAX_MCAP_BYTES: f64 = 1e11;
 /// docs/recording.md.
 pub const MCAP_BYTES_PER_NODE_FRAME: f64 = 59.0 + 96.0;
 
-/// Rough wall time of one node-step on one thread (s): SNNI on the Taylor bar runs about
-/// 1e5 node-steps per second on one core of the development machine (docs/benchmarks.md);
-/// the stabilised and variationally consistent schemes cost up to about five times more.
-pub const SECONDS_PER_NODE_STEP: f64 = 10e-6;
+/// Rough wall time of one node-step on one thread (s): SNNI on the full Taylor bar with its
+/// wall costs 4.7 µs of one core per node-step over the whole run (108 ms a step on two
+/// threads for 46,091 nodes, docs/benchmarks.md); the stabilised and variationally
+/// consistent schemes cost up to about five times more.
+pub const SECONDS_PER_NODE_STEP: f64 = 5e-6;
 
 /// Why a scenario cannot run as given.
 #[derive(Debug, thiserror::Error)]

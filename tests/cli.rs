@@ -338,10 +338,11 @@ fn absurd_end_time_is_refused_unless_forced() {
     );
     assert!((steps / (1e300 / dt) - 1.0).abs() < 0.05, "{steps} {dt}");
     assert!(stdout.contains("over a bound (forced)"), "{stdout}");
-    // 8,460 nodes at 10 us per node-step, shared by the threads.
+    // 8,460 nodes at the stated cost per node-step, shared by the threads.
     let years = number_after(&stdout, "estimated wall time", "time: ");
     let threads = number_after(&stdout, "estimated wall time", "years on ");
-    let expected = steps * 10e-6 * 8460.0 / threads / (365.25 * 86400.0);
+    let expected =
+        steps * slrkpm::check::SECONDS_PER_NODE_STEP * 8460.0 / threads / (365.25 * 86400.0);
     assert!((years / expected - 1.0).abs() < 0.05, "{stdout}");
 }
 
