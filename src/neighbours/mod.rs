@@ -155,8 +155,8 @@ impl NeighbourList {
 pub(crate) type RowChunk = (usize, Vec<u32>, Vec<u32>);
 
 /// Rows built in parallel tasks of [`ROWS_PER_TASK`] rows, into buffers kept from one
-/// build to the next: fresh buffers of this size would be fresh pages from the system at
-/// every build, and zeroing them cost as much as the distance tests.
+/// build to the next: fresh buffers of this size come as fresh pages from the system,
+/// whose faults cost as much as the filter's distance tests (docs/decisions.md).
 #[derive(Clone, Debug, Default)]
 struct RowBuffers {
     tasks: Vec<RowChunk>,
@@ -194,8 +194,8 @@ impl RowBuffers {
 }
 
 /// Append to `found` the nodes of `candidates` closer to `x` than `sqrt(r2)`, in their
-/// order. Branch-free: every candidate is written and the count advances by the test's
-/// outcome, so that the half of the candidates that fail costs no mispredicted branch.
+/// order. Without a branch per candidate: every candidate is written and the count
+/// advances by the test's outcome.
 #[inline]
 fn push_within(found: &mut Vec<u32>, candidates: &[u32], points: &[DVec3], x: DVec3, r2: f64) {
     let start = found.len();
