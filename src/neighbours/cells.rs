@@ -189,13 +189,7 @@ impl CellList {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    fn lcg(seed: &mut u64) -> f64 {
-        *seed = seed
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
-        (*seed >> 11) as f64 / (1u64 << 53) as f64
-    }
+    use crate::neighbours::tests::lcg;
 
     fn brute(points: &[DVec3], ids: &[u32], p: DVec3, r: f64) -> Vec<u32> {
         ids.iter()

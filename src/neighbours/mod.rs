@@ -327,7 +327,9 @@ impl VerletSearch {
 mod tests {
     use super::*;
 
-    fn lcg(seed: &mut u64) -> f64 {
+    /// A linear congruential generator's next number in `[0, 1)`: random clouds for the
+    /// search tests, the same on every machine.
+    pub(super) fn lcg(seed: &mut u64) -> f64 {
         *seed = seed
             .wrapping_mul(6364136223846793005)
             .wrapping_add(1442695040888963407);
