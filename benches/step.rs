@@ -1,11 +1,12 @@
-//! Cost of the step's dominant stages and of one whole step (DESIGN.md §5), on the Taylor
-//! bar on its rigid plane at about 4 k nodes (spacing 0.65 mm: 3,456 nodes) and at the
-//! paper's resolution (`taylor_bar_plane.ron`: 30,104 nodes), for every nodal-integration
-//! scheme at 4 k nodes and for the four schemes of Chen, Hillman & Chi (2017), Table 2 (DNI, SNNI, VC-MSNNI,
-//! VC-NSNI) at 30 k; and the kernel-contact stage with a whole step, SNNI, on the Taylor bar
-//! against its contact wall (`taylor_bar.ron`: 30,104 + 15,987 nodes) and on the coarse
-//! penetration (`penetration_coarse.ron`: 1,880 + 8,480 nodes). Throughput is reported per
-//! node (node-steps per second).
+//! Cost of the step's dominant stages and of one whole step (docs/benchmarks.md, "One step,
+//! per scheme (criterion)"), on the Taylor bar on its rigid plane at about 4 k nodes (spacing
+//! 0.65 mm: 3,456 nodes) and at the paper's resolution (`taylor_bar_plane.ron`: 30,104
+//! nodes), for every nodal-integration scheme at 4 k nodes and for the four schemes of Chen,
+//! Hillman & Chi (2017), Table 2 (DNI, SNNI, VC-MSNNI, VC-NSNI) at 30 k; and the
+//! kernel-contact stage with a whole step, SNNI, on the Taylor bar against its contact wall
+//! (`taylor_bar.ron`: 30,104 + 15,987 nodes) and on the coarse penetration
+//! (`penetration_coarse.ron`: 1,880 + 8,480 nodes). Throughput is reported per node
+//! (node-steps per second).
 
 use std::path::Path;
 

@@ -50,6 +50,14 @@ FE_RADIUS = (0.779, 0.006)
 FE_LENGTH = (1.633, 0.002)
 FE_LABEL = "FEM, converged (CalculiX, tied face)"
 SPACINGS = ["0.0005", "0.00033", "0.00028", "0.00025"]
+# Kept summaries of a case run with a change `--set` cannot make (a copy of its scenario),
+# each shown in its case's table under the case: case id -> [(summary id, label)].
+VARIANTS = {
+    "plane_Snni_0.00025": [
+        # taylor_bar_plane.ron with `unresolved_basis: ConstantBasis(max_condition: 1e3)`.
+        ("plane_Snni_0.00025_constant_basis", "SNNI, constant-basis fallback"),
+    ],
+}
 
 
 def fe_cell(value):
@@ -188,6 +196,25 @@ def taylor_wall(runs):
     return table(header, rows), missing
 
 
+def convergence_row(label, h, s):
+    head = [label, f"{1e3 * float(h):g}", f"{s['body_nodes']['bar']:,}"]
+    failed = status_cell(s)
+    if failed:
+        return head + [failed] + [""] * 6 + [provenance(s)]
+    m = bar(s)
+    text, _ = energy(s)
+    return head + [
+        f"{m['radius_bottom_layer_cm']:.4f}",
+        f"{m['radius_max_cm']:.4f}",
+        f"{m['height_cm']:.4f}",
+        f"{m['face_roughness']:.2f}",
+        text,
+        f"{s['steps']:,}",
+        f"{s['wall_seconds']:.0f} s",
+        provenance(s),
+    ]
+
+
 def convergence(runs):
     header = ["scheme", "spacing (mm)", "bar nodes", "bottom-layer radius (cm)", "farthest node (cm)", "height (cm)", "face roughness", "energy balance", "steps", "wall time", "commit, date"]
     rows, missing = [], []
@@ -196,28 +223,18 @@ def convergence(runs):
         if not cid.startswith("plane_"):
             continue
         _, k, h = cid.split("_")
-        s = load(runs, cid)
-        if s is None:
-            missing.append(cid)
-            rows.append([LABEL[k], f"{1e3 * float(h):g}", "", NOT_RUN] + [""] * 7)
-            continue
-        failed = status_cell(s)
-        head = [LABEL[k], f"{1e3 * float(h):g}", f"{s['body_nodes']['bar']:,}"]
-        if failed:
-            rows.append(head + [failed] + [""] * 6 + [provenance(s)])
-            continue
-        m = bar(s)
-        text, _ = energy(s)
-        rows.append(head + [
-            f"{m['radius_bottom_layer_cm']:.4f}",
-            f"{m['radius_max_cm']:.4f}",
-            f"{m['height_cm']:.4f}",
-            f"{m['face_roughness']:.2f}",
-            text,
-            f"{s['steps']:,}",
-            f"{s['wall_seconds']:.0f} s",
-            provenance(s),
-        ])
+        for sid, label in [(cid, LABEL[k])] + VARIANTS.get(cid, []):
+            s = load(runs, sid)
+            if s is None:
+                missing.append(sid)
+                rows.append([label, f"{1e3 * float(h):g}", "", NOT_RUN] + [""] * 7)
+                continue
+            if s.get("constant_basis_nodes_max"):
+                label += (
+                    f": {s['constant_basis_nodes']:,} nodes on Shepard functions at the end,"
+                    f" at most {s['constant_basis_nodes_max']:,}"
+                )
+            rows.append(convergence_row(label, h, s))
     paper = ["Snni", "VcNsni", "VcMsnni"]
     rows.append([
         "Chen et al. (2017), Table 2: " + " / ".join(LABEL[k] for k in paper),

@@ -1,6 +1,6 @@
-//! Kernel contact between bodies with a friction-like plasticity layer (DESIGN.md §2.7;
-//! Chen, Hillman & Chi 2017, §"Kernel Contact Algorithms", §"Friction-Like Plasticity
-//! Model", eqs. 125–137; Guan et al. 2011, Chi et al. 2015).
+//! Kernel contact between bodies with a friction-like plasticity layer (Chen, Hillman & Chi
+//! 2017, §"Kernel Contact Algorithms", §"Friction-Like Plasticity Model", eqs. 125–137; Guan
+//! et al. 2011, Chi et al. 2015).
 //!
 //! No contact surface is defined in advance. Each body's RK approximation uses its own nodes
 //! only ([`crate::neighbours`] rows are per body), so bodies never glue together; where the
@@ -38,7 +38,8 @@
 //!    isotropic `-p 1` would not do: its in-plane part pushes the rim of a footprint outward
 //!    where `p` falls off, a radial traction that a frictionless wall must not exert, and it
 //!    widens the Taylor bar's foot on the kernel-contact wall beyond the kinematic plane's;
-//!    README, "The wall".) The layer has the moduli `K`, `G` of `I`'s body, and at a node of
+//!    docs/decisions.md, "Kept: a normal-only contact layer with the rigid body's shape
+//!    normal".) The layer has the moduli `K`, `G` of `I`'s body, and at a node of
 //!    a rigid body (which has no moduli of its own that mean anything) those of the
 //!    deformable body it touches times [`ContactSettings::rigid_layer_stiffness`]. The pressure
 //!    follows the penetration measured by the kernel overlap

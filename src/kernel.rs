@@ -1,5 +1,5 @@
 //! B-spline kernel functions (windows) `phi_a(x - x_I)` of the RK approximation, with
-//! spherical support of radius `a` (DESIGN.md §2.3; Chen et al. 1996, Liu et al. 1995).
+//! spherical support of radius `a` (Chen et al. 1996, Liu et al. 1995).
 //!
 //! Both kernels are written in the normalised distance `z = |x - x_I| / a`, scaled so that
 //! `phi(0) = 1`. The constant factor is irrelevant to the RK shape functions (it cancels

@@ -2,7 +2,7 @@
 //!
 //! An explicit semi-Lagrangian reproducing-kernel particle method (SL-RKPM) for impact and
 //! penetration of solids. One time step ([`solver::Simulation::step`]) runs, in the order
-//! data flows (DESIGN.md §2):
+//! data flows (docs/method.md, "One time step"):
 //!
 //! 1. **move** nodes with their half-step velocities;
 //! 2. **neighbours**: fixed-radius CSR lists per body in the current configuration

@@ -13,9 +13,11 @@ use signal_hook::consts::{SIGINT, SIGTERM};
 use slrkpm::check::{self, prepare};
 use slrkpm::checkpoint::{self, ScenarioSource};
 use slrkpm::plot::plot;
+use slrkpm::record::summary::SummaryRecorder;
+use slrkpm::record::Recorder;
 use slrkpm::record::{self, ColorBy, RecordOptions, DEFAULT_RERUN_URL};
 use slrkpm::report::{signal_name, Summary, COMMIT, VERSION};
-use slrkpm::run::{run_controlled, CheckpointPolicy, Resume, RunControl};
+use slrkpm::run::{run_controlled, summary_before_start, CheckpointPolicy, Resume, RunControl};
 use slrkpm::scenario;
 use slrkpm::solver::Simulation;
 
@@ -303,7 +305,17 @@ fn execute(
         color_by: outputs.color_by,
         vtk: outputs.vtk.clone(),
     };
-    let mut recorders = record::open(&options, &scenario.name, &sim.bodies)?;
+    let mut recorders = match record::open(&options, &scenario.name, &sim.bodies) {
+        Ok(recorders) => recorders,
+        Err(e) => {
+            // Nothing has run; the summary says why, like that of a run that failed later.
+            let summary = summary_before_start(scenario, &sim, e.to_string());
+            SummaryRecorder::new(out)
+                .finish(&summary)
+                .with_context(|| format!("{e}; and cannot write its summary"))?;
+            anyhow::bail!("{e} (summary in {})", out.display());
+        }
+    };
     let control = RunControl {
         stop: Some(stop_on_signals()?),
         checkpoints: Some(CheckpointPolicy {

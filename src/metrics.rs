@@ -1,4 +1,5 @@
-//! Scenario metrics: the Taylor-bar final height and impact-face radius (DESIGN.md §3).
+//! Scenario metrics: the Taylor-bar final height and impact-face radius (docs/validation.md,
+//! "The Taylor bar").
 
 use glam::{DVec2, DVec3};
 use serde::Serialize;
@@ -155,7 +156,8 @@ fn face_roughness(x: &[DVec3], face: &[(usize, Vec<usize>)], s: DVec3) -> f64 {
     }
 }
 
-/// The penetration of a projectile body into a target body (DESIGN.md §3), along -z.
+/// The penetration of a projectile body into a target body (docs/validation.md,
+/// "Penetration: a rigid rod into aluminium"), along -z.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct PenetrationProbe {
     /// Index of the projectile body.
@@ -217,7 +219,7 @@ fn lowest_z(points: &[DVec3]) -> f64 {
 }
 
 /// A rigid projectile with a hemispherical nose against an elastic–perfectly-plastic target
-/// by the cavity-expansion model (Forrestal & Luk 1988 form, DESIGN.md §3): the nose meets
+/// by the cavity-expansion model (Forrestal & Luk 1988 form): the nose meets
 /// the resistance `F(v) = pi a^2 (A Y + N B rho_t v^2)` with nose factor `N = 1/2`,
 /// `B = 3/2` and the incompressible `A = (2/3)(1 + ln(2E / 3Y))`, and `m v dv/dx = -F(v)`.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -308,8 +310,9 @@ mod tests {
         assert!((centres(stretched) / centres(at_rest) - 2.0).abs() < 1e-12);
     }
 
-    /// The DESIGN.md §3 case: a steel rod (7850 kg/m^3) of L/D = 3 with a hemispherical
-    /// nose into 6061-T6511-like aluminium.
+    /// The case of `scenarios/penetration.ron` (docs/validation.md, "Penetration: a rigid rod
+    /// into aluminium"): a steel rod (7850 kg/m^3) of L/D = 3 with a hemispherical nose into
+    /// 6061-T6511-like aluminium.
     fn design_case() -> CavityExpansion {
         let a = 0.005;
         let volume = std::f64::consts::PI * a * a * (6.0 * a - a)
@@ -323,7 +326,9 @@ mod tests {
         }
     }
 
-    /// DESIGN.md §3: P/D ≈ 2.7 at 600 m/s and 4.9 at 900 m/s.
+    /// The case's expected depths, P/D ≈ 2.7 at 600 m/s and 4.9 at 900 m/s (the model's 2.741
+    /// and 4.933 are the "cavity expansion P/D" column of docs/validation.md, "Penetration: a
+    /// rigid rod into aluminium" and "Perforation: a rigid rod through a plate").
     #[test]
     fn cavity_expansion_matches_the_design_values() {
         let d = 0.01;

@@ -1,5 +1,5 @@
 //! Particle (node) state as struct-of-arrays, and bodies as index ranges into it
-//! (DESIGN.md §2). Units are SI.
+//! (docs/method.md, "The method"). Units are SI.
 
 use std::ops::Range;
 

@@ -182,11 +182,14 @@ pub struct EnergyBalance {
 }
 
 /// The band within which the energy balance closes in the validation runs and the tests
-/// (README, "Validation"; `tests/taylor_bar.rs`, `tests/penetration.rs`), as a fraction of
-/// the initial kinetic energy. Every Taylor-bar, penetration and perforation row of the
-/// README's validation tables that completes closes within it, save DNI's full bar on the
-/// plane (+4.1 %), which its spurious modes push out; so does SNNI's coarse bar at CFL 0.8
-/// (+5.4 %). Outside it `slrkpm run` warns ([`EnergyBalance::warning`]).
+/// (the energy-balance columns of docs/validation.md; `tests/taylor_bar.rs`,
+/// `tests/penetration.rs`), as a fraction of the initial kinetic energy. Every Taylor-bar,
+/// penetration and perforation row of those tables that completes closes within it, save
+/// the coarse Johnson–Cook plate without damage (+2.07 %, "Perforation with Johnson–Cook
+/// strength and damage"). Spurious modes push DNI's full bar on the plane out of it (+4.1 %
+/// at f421fa4) and
+/// SNNI's coarse bar at CFL 0.8 (+5.4 %, `tests/taylor_bar.rs`). Outside it `slrkpm run`
+/// warns ([`EnergyBalance::warning`]).
 pub const ENERGY_BALANCE_BAND: f64 = 0.02;
 
 impl EnergyBalance {
@@ -206,7 +209,7 @@ impl EnergyBalance {
                 "the energy balance is off by {:+.2} % of the initial kinetic energy, outside \
                  the {} % that the validation runs close within: the step may be too long for \
                  this integration (a smaller `cfl`), or spurious modes of an unstabilised one \
-                 (Dni, Snni, VcSnni) may be pumping energy (README, \"Validation\")",
+                 (Dni, Snni, VcSnni) may be pumping energy (docs/validation.md)",
                 100.0 * unexplained,
                 100.0 * ENERGY_BALANCE_BAND
             )
@@ -340,7 +343,9 @@ mod tests {
         assert_eq!(utc_timestamp(1_797_532_245), "2026-12-17T18:30:45Z");
     }
 
-    /// The measured balances of the README: SNNI's coarse bar at CFL 0.8 (+5.4 %) warns,
+    /// Measured balances (SNNI's from `tests/taylor_bar.rs`, VC-NSNI's measured at
+    /// f421fa4; the present runs' are in docs/validation.md):
+    /// SNNI's coarse bar at CFL 0.8 (+5.4 %) warns,
     /// the coarse VC-NSNI bar (+1.71 % with the VC correction's −1.48 %) and VC-NSNI's full
     /// bar on the kernel-contact wall (−0.02 %, +0.12 %) do not; a VC run whose raw balance
     /// is outside the band but whose correction accounts for it does not either, and a run

@@ -1,5 +1,5 @@
 //! Running a scenario to its end time: the time loop, progress, and the recorded steps
-//! handed to the recorders ([`crate::record`]) (DESIGN.md §1).
+//! handed to the recorders ([`crate::record`]) (docs/method.md, "One time step").
 
 use std::collections::VecDeque;
 use std::path::{Path, PathBuf};
@@ -173,11 +173,7 @@ pub fn run_controlled(
             history: Vec::new(),
             next_output: scenario.output_interval,
             wall_seconds: 0.0,
-            started: utc_timestamp(
-                std::time::SystemTime::now()
-                    .duration_since(std::time::UNIX_EPOCH)
-                    .map_or(0, |d| d.as_secs()),
-            ),
+            started: now(),
         },
     };
     let wall_before = run.wall_seconds;
@@ -313,6 +309,28 @@ pub fn run_controlled(
             simulation: sim,
         }),
     }
+}
+
+/// The `summary.json` of a run of `scenario` that failed before its first step, with
+/// `error` (a recorder that could not be opened): status [`Status::Failed`], the set-up
+/// state of `sim` (its counts, initial metrics and energies), no history.
+pub fn summary_before_start(scenario: &Scenario, sim: &Simulation, error: String) -> Summary {
+    let outcome = Outcome {
+        error: Some(error),
+        stopped_by: None,
+        checkpoint: None,
+        resumed_from: None,
+    };
+    summarise(scenario, &now(), sim, None, &[], 0.0, outcome)
+}
+
+/// The current time as [`utc_timestamp`] writes it.
+fn now() -> String {
+    utc_timestamp(
+        std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map_or(0, |d| d.as_secs()),
+    )
 }
 
 /// The checkpoints a run has written, oldest first; only the last

@@ -1,5 +1,5 @@
 //! Semi-Lagrangian reproducing-kernel shape functions with a linear basis (Chen, Hillman &
-//! Chi 2017, eqs. 111–114; Chen et al. 1996; DESIGN.md §2.3), and implicit gradients with a
+//! Chi 2017, eqs. 111–114; Chen et al. 1996), and implicit gradients with a
 //! quadratic basis ([`implicit_gradients_at`], Chen et al. 2017, eq. 35).
 //!
 //! ```text

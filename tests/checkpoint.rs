@@ -372,8 +372,17 @@ fn sigint_stops_with_a_checkpoint_and_resume_gives_the_same_history() {
     assert_eq!(code, 0, "{err}");
 
     let stopped = scratch("checkpoint-cli-stopped");
+    let (vtk, rrd) = (stopped.join("vtk"), stopped.join("run.rrd"));
     let mut args: Vec<&str> = SHORT_BAR[..9].to_vec();
-    args.extend(["--out", stopped.to_str().unwrap()]);
+    args.extend([
+        "--out",
+        stopped.to_str().unwrap(),
+        "--vtk",
+        vtk.to_str().unwrap(),
+    ]);
+    if cfg!(feature = "rerun") {
+        args.extend(["--rrd", rrd.to_str().unwrap()]);
+    }
     let mut child = spawn(&args);
     wait_for_rows(&mut child, &stopped, 2);
     let (code, err) = signal(child, "INT");
@@ -401,6 +410,32 @@ fn sigint_stops_with_a_checkpoint_and_resume_gives_the_same_history() {
     let frames = slrkpm::record::mcap::read_last_frames(&stopped.join("particles.mcap"))
         .expect("the MCAP file reads");
     assert_eq!(frames.frames.len(), 1);
+    // The VTK collection is closed and lists one whole file per recorded frame.
+    let pvd = std::fs::read_to_string(vtk.join("taylor_bar_coarse.pvd")).expect("the .pvd");
+    assert!(pvd.trim_end().ends_with("</VTKFile>"), "{pvd}");
+    let rows = std::fs::read_to_string(stopped.join("history.csv"))
+        .unwrap()
+        .lines()
+        .count()
+        - 1;
+    assert_eq!(pvd.matches("<DataSet ").count(), rows, "{pvd}");
+    for file in pvd.split("file=\"").skip(1) {
+        let name = &file[..file.find('"').unwrap()];
+        let vtu = std::fs::read(vtk.join(name)).expect("a listed .vtu");
+        assert!(
+            vtu.trim_ascii_end().ends_with(b"</VTKFile>"),
+            "{name} is not whole"
+        );
+    }
+    // The Rerun stream is finished: its footer is written.
+    if cfg!(feature = "rerun") {
+        let bytes = std::fs::read(&rrd).expect("the .rrd");
+        let tail = &bytes[bytes.len().saturating_sub(4096)..];
+        assert!(
+            tail.windows(8).any(|w| w == b"RRF2FOOT"),
+            "the .rrd has no stream footer"
+        );
+    }
 
     let resumed = scratch("checkpoint-cli-resumed");
     let (code, _, err) = slrkpm(&[
@@ -450,6 +485,45 @@ fn kill_9_leaves_the_rows_and_frames_already_written() {
     wait_for_rows(&mut child, &dir, 4);
     let (code, _) = signal(child, "KILL");
     assert_eq!(code, None, "killed by the signal");
+    assert_rows_and_frames_readable(&dir, 4);
+}
+
+/// A second signal while the run stops after the first (SIGINT, then SIGTERM every 10 ms,
+/// inside the step of about 60 ms that the first lets finish) ends the process at once with
+/// the second's code, 143, before `summary.json` is written; the rows and frames already
+/// recorded read as after `kill -9`. (Two signals that arrive at the same instant may be
+/// handled on two threads at once, each before the other has marked the stop as asked, and
+/// both count as the first: hence a SIGTERM every 10 ms until the process is gone.)
+#[test]
+fn a_second_signal_ends_the_run_at_once() {
+    let dir = scratch("checkpoint-cli-second-signal");
+    let mut args: Vec<&str> = SHORT_BAR[..9].to_vec();
+    args.extend(["--out", dir.to_str().unwrap()]);
+    let mut child = spawn(&args);
+    wait_for_rows(&mut child, &dir, 4);
+    let status = Command::new("bash")
+        .args([
+            "-c",
+            "kill -INT $0; for i in $(seq 100); do sleep 0.01; kill -TERM $0 2>/dev/null || exit 0; done",
+            &child.id().to_string(),
+        ])
+        .status()
+        .expect("bash runs");
+    assert!(status.success());
+    let out = child.wait_with_output().expect("the child ends");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(143), "{err}");
+    assert!(
+        !dir.join("summary.json").exists(),
+        "the run went on to its summary: the second signal did not end it at once"
+    );
+    assert_rows_and_frames_readable(&dir, 4);
+}
+
+/// `dir/history.csv` holds at least `rows` whole rows, and `dir/particles.mcap`, read front
+/// to back without its summary section, a frame for each of them but the last at most, at
+/// the rows' times.
+fn assert_rows_and_frames_readable(dir: &Path, rows: usize) {
     let text = std::fs::read_to_string(dir.join("history.csv")).unwrap();
     assert!(text.ends_with('\n'), "a half-written row");
     let times: Vec<f64> = text
@@ -464,7 +538,7 @@ fn kill_9_leaves_the_rows_and_frames_already_written() {
             fields[0]
         })
         .collect();
-    assert!(times.len() >= 4, "{} rows", times.len());
+    assert!(times.len() >= rows, "{} rows", times.len());
     let bytes = std::fs::read(dir.join("particles.mcap")).unwrap();
     let mut energies = Vec::new();
     for message in mcap::MessageStream::new(&bytes).expect("the MCAP header reads") {
@@ -558,4 +632,156 @@ fn bad_checkpoints_get_one_clear_error() {
         })
         .count();
     assert_eq!(checkpoints, 0);
+}
+
+/// The coarse bar under VC-NSNI to 2 µs on two threads, recorded every 0.25 µs.
+const VC_NSNI_BAR: [&str; 12] = [
+    "run",
+    "scenarios/taylor_bar_coarse.ron",
+    "--set",
+    "discretisation.integration=VcNsni",
+    "--set",
+    "end_time=2e-6",
+    "--set",
+    "output_interval=0.25e-6",
+    "--threads",
+    "2",
+    "--quiet",
+    "--out",
+];
+
+/// The bits of every number of the last MCAP frame of each body in `dir/particles.mcap`.
+fn last_frame_bits(dir: &Path) -> Vec<u64> {
+    let last = slrkpm::record::mcap::read_last_frames(&dir.join("particles.mcap"))
+        .expect("the MCAP file reads");
+    last.frames
+        .iter()
+        .flat_map(|f| {
+            let vectors = f
+                .position
+                .iter()
+                .chain(&f.velocity)
+                .flat_map(|v| v.to_array());
+            let scalars = [&f.eps_p, &f.von_mises, &f.pressure, &f.temperature]
+                .into_iter()
+                .chain([&f.plastic_strain_rate, &f.damage])
+                .flatten()
+                .copied();
+            [f.time, f.step as f64]
+                .into_iter()
+                .chain(vectors)
+                .chain(scalars)
+                .map(f64::to_bits)
+        })
+        .collect()
+}
+
+/// The checkpoint files in `dir`, by step.
+fn checkpoint_files(dir: &Path) -> Vec<PathBuf> {
+    let mut files: Vec<PathBuf> = std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|x| x == "slrkpm"))
+        .collect();
+    files.sort_by_key(|p| {
+        let stem = p.file_stem().unwrap().to_str().unwrap();
+        stem.trim_start_matches("checkpoint-")
+            .parse::<u64>()
+            .expect("checkpoint-<step>")
+    });
+    files
+}
+
+/// `slrkpm resume` of a checkpoint written by `--checkpoint-every` ends bit for bit where
+/// the run that was never checkpointed did, through the whole command-line path (the
+/// scenario read back from the checkpoint, the discretisation check, the recorders): the
+/// last MCAP frame of every body (positions, velocities, stresses, plastic strain, all
+/// material state) compared as bits, and `history.csv` byte for byte, for VC-NSNI on two
+/// threads. Writing the checkpoints changes nothing either.
+#[test]
+fn resume_from_the_command_line_is_bitwise_for_vc_nsni_on_two_threads() {
+    let reference = scratch("checkpoint-cli-vc-reference");
+    let mut args = VC_NSNI_BAR.to_vec();
+    args.push(reference.to_str().unwrap());
+    let (code, _, err) = slrkpm(&args);
+    assert_eq!(code, 0, "{err}");
+
+    let checkpointed = scratch("checkpoint-cli-vc-checkpointed");
+    let mut args = VC_NSNI_BAR.to_vec();
+    args.extend([
+        checkpointed.to_str().unwrap(),
+        "--checkpoint-every",
+        "0.8e-6",
+    ]);
+    let (code, _, err) = slrkpm(&args);
+    assert_eq!(code, 0, "{err}");
+    let history = |dir: &Path| std::fs::read_to_string(dir.join("history.csv")).unwrap();
+    assert_eq!(history(&checkpointed), history(&reference));
+    assert_eq!(last_frame_bits(&checkpointed), last_frame_bits(&reference));
+    // Checkpoints near 0.8 and 1.6 µs: the older one is about 0.4 of the way.
+    let files = checkpoint_files(&checkpointed);
+    assert_eq!(files.len(), 2, "{files:?}");
+
+    let resumed = scratch("checkpoint-cli-vc-resumed");
+    let (code, _, err) = slrkpm(&[
+        "resume",
+        files[0].to_str().unwrap(),
+        "--out",
+        resumed.to_str().unwrap(),
+        "--threads",
+        "2",
+        "--quiet",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    assert_eq!(history(&resumed), history(&reference));
+    let bits = last_frame_bits(&resumed);
+    assert!(!bits.is_empty());
+    assert_eq!(bits, last_frame_bits(&reference));
+    assert_eq!(summary(&resumed)["steps"], summary(&reference)["steps"]);
+}
+
+/// `--checkpoint-every-wall S` with `S` shorter than a step writes a checkpoint after every
+/// step and keeps the last two: those of the run's last two steps. A bad interval is one
+/// clear error.
+#[test]
+fn wall_clock_checkpoints_keep_the_last_two() {
+    let dir = scratch("checkpoint-cli-wall");
+    let (code, _, err) = slrkpm(&[
+        "run",
+        "scenarios/taylor_bar_coarse.ron",
+        "--set",
+        "end_time=0.2e-6",
+        "--checkpoint-every-wall",
+        "1e-9",
+        "--out",
+        dir.to_str().unwrap(),
+        "--quiet",
+        "--no-mcap",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let steps = summary(&dir)["steps"].as_u64().unwrap();
+    assert!(steps >= 3, "{steps} steps");
+    let names: Vec<String> = checkpoint_files(&dir)
+        .iter()
+        .map(|p| p.file_name().unwrap().to_string_lossy().into_owned())
+        .collect();
+    assert_eq!(
+        names,
+        [steps - 1, steps].map(|n| format!("checkpoint-{n:010}.slrkpm")),
+        "{names:?}"
+    );
+    for bad in ["0", "inf", "nan"] {
+        let (code, _, err) = slrkpm(&[
+            "run",
+            "scenarios/taylor_bar_coarse.ron",
+            "--checkpoint-every-wall",
+            bad,
+            "--out",
+            dir.to_str().unwrap(),
+            "--quiet",
+        ]);
+        assert_eq!(code, 1, "{bad}: {err}");
+        assert!(err.contains("--checkpoint-every-wall"), "{err}");
+        assert!(!err.contains("panicked"), "{err}");
+    }
 }

@@ -1,8 +1,8 @@
 //! Kernel contact (`slrkpm::contact`) checked against mechanics outside the code
-//! (DESIGN.md §4, rung 5): conservation of momentum and energy in a head-on collision of two
-//! equal elastic spheres, Coulomb's law for a block sliding on a plate (deceleration
-//! `mu g`), and static equilibrium of a block resting on a plate. Every step of every test
-//! also checks that no contact pair pulls.
+//! (docs/verification.md, rung 5): conservation of momentum and energy in a head-on collision
+//! of two equal elastic spheres, Coulomb's law for a block sliding on a plate (deceleration
+//! `mu g`), and static equilibrium of a block resting on a plate. Every step of every test also
+//! checks that no contact pair pulls.
 
 use glam::DVec3;
 use slrkpm::scenario::parse_str;

@@ -1,6 +1,6 @@
-//! Rung 4 of the verification ladder (DESIGN.md §4): elastodynamics of a free elastic bar.
-//! Checks the wave speed against the analytic first longitudinal frequency of a slender bar,
-//! and the time integration plus discretisation against conservation of energy.
+//! Rung 4 of the verification ladder (docs/verification.md): elastodynamics of a free elastic
+//! bar. Checks the wave speed against the analytic first longitudinal frequency of a slender
+//! bar, and the time integration plus discretisation against conservation of energy.
 
 use glam::DVec3;
 use slrkpm::scenario::{parse_str, IntegrationKind};

@@ -1,4 +1,4 @@
-//! Rung 2 of the verification ladder (DESIGN.md §4): the nodal-integration operators.
+//! Rung 2 of the verification ladder (docs/verification.md): the nodal-integration operators.
 //!
 //! - Every scheme's trial gradients reproduce linear velocity fields exactly: for
 //!   `v = A x + c` every node, boundary nodes included, sees `A` (the RK functions reproduce

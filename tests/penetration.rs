@@ -1,8 +1,8 @@
 //! The coarse penetration and perforation scenarios (`scenarios/penetration_coarse.ron`,
-//! `scenarios/perforation_coarse.ron`) against the cavity-expansion model (DESIGN.md §3;
-//! Forrestal & Luk 1988 form): a rigid steel rod, L/D = 3 with a hemispherical nose, into
-//! thick 6061-T6511-like aluminium at 600 m/s, where the model predicts P/D = 2.74, and
-//! through a plate of it one diameter thick at 900 m/s.
+//! `scenarios/perforation_coarse.ron`) against the cavity-expansion model (Forrestal & Luk
+//! 1988 form): a rigid steel rod, L/D = 3 with a hemispherical nose, into thick
+//! 6061-T6511-like aluminium at 600 m/s, where the model predicts P/D = 2.74, and through a
+//! plate of it one diameter thick at 900 m/s.
 
 use std::path::Path;
 
@@ -71,10 +71,12 @@ fn coarse_rigid_penetration_against_cavity_expansion() {
 ///   agree to 0.1 %);
 /// - it only slows down on the way (as in the penetration test);
 /// - the residual velocity lies within 10 % of the thick-target cavity-expansion resistance
-///   integrated over the plate thickness (DESIGN.md §3 model; it neglects the entry and exit
-///   phases and the bulging of the free rear face; measured at 2 mm +2.3 %, and the finer
-///   runs of the README "Validation: perforation" table, converging, +7.5 % at 1.25 mm and
-///   +9.3 % at 1 mm);
+///   integrated over the plate thickness (the model of `slrkpm::metrics::CavityExpansion`; it
+///   neglects the entry and exit phases and the bulging of the free rear face; measured at
+///   2 mm +2.3 %, and the finer runs of docs/decisions.md, "Penetration and perforation:
+///   target size, resolution and the condition limit", converging, +7.5 % at 1.25 mm and
+///   +9.3 % at 1 mm; docs/validation.md, "Perforation: a rigid rod through a plate", has the
+///   2 mm and 1 mm runs);
 /// - the energy balance, with the contact work, closes within 2 %.
 #[test]
 fn coarse_rigid_perforation_leaves_with_a_steady_residual_velocity() {

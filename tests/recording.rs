@@ -355,7 +355,8 @@ fn failing_recorder_stops_the_run_and_the_summary_says_why() {
     assert!(leftovers.is_empty(), "{leftovers:?}");
 }
 
-/// An MCAP path in a missing directory is refused before the run starts, naming the file.
+/// An MCAP path in a missing directory is refused before the run starts, naming the file;
+/// `summary.json` says the run failed, and why.
 #[test]
 fn unwritable_mcap_path_is_one_clear_error() {
     let dir = scratch("rec_unwritable");
@@ -376,7 +377,21 @@ fn unwritable_mcap_path_is_one_clear_error() {
     );
     assert!(!err.contains("panicked"), "{err}");
     assert!(out.is_empty(), "the run must not have started: {out}");
-    assert!(!dir.join("summary.json").exists());
+    assert_failed_before_start(&dir, &mcap.display().to_string());
+}
+
+/// `dir/summary.json` is whole and says the run failed at step 0 with an error naming
+/// `path`.
+fn assert_failed_before_start(dir: &Path, path: &str) {
+    let written: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap())
+            .expect("summary.json is whole");
+    assert_eq!(written["status"], "failed");
+    assert_eq!(written["steps"], 0);
+    assert!(
+        written["error"].as_str().unwrap().contains(path),
+        "{written}"
+    );
 }
 
 /// A full disk (`/dev/full`) under the MCAP recording is found when the file is opened,
@@ -674,7 +689,8 @@ fn vtk_holds_every_recorded_step_as_in_memory() {
 }
 
 /// A VTK directory that cannot be created is one clear error naming it, before the run
-/// starts (as for an MCAP path in a missing directory: nothing is run, no summary written).
+/// starts (as for an MCAP path in a missing directory: nothing is run, and `summary.json`
+/// says the run failed, and why).
 #[test]
 fn unwritable_vtk_directory_is_one_clear_error() {
     let dir = scratch("rec_vtk_unwritable");
@@ -697,7 +713,7 @@ fn unwritable_vtk_directory_is_one_clear_error() {
     );
     assert!(!err.contains("panicked"), "{err}");
     assert!(out.is_empty(), "the run must not have started: {out}");
-    assert!(!dir.join("summary.json").exists());
+    assert_failed_before_start(&dir, "/proc/slrkpm-vtk");
 }
 
 /// The VTK recording outgrowing what the file system allows mid-run (`ulimit -f`, as in

@@ -1,8 +1,8 @@
-//! Rung 1 of the verification ladder (DESIGN.md §4): semi-Lagrangian RK shape functions with
-//! a linear basis reproduce constants and linear fields, and their direct gradients reproduce
-//! the gradients of those fields, to round-off on jittered irregular clouds, at interior,
-//! face, edge and corner points (the reproducing conditions of Liu et al. 1995 / Chen et al.
-//! 1996; Chen, Hillman & Chi 2017, eqs. 111–114).
+//! Rung 1 of the verification ladder (docs/verification.md): semi-Lagrangian RK shape functions
+//! with a linear basis reproduce constants and linear fields, and their direct gradients
+//! reproduce the gradients of those fields, to round-off on jittered irregular clouds, at
+//! interior, face, edge and corner points (the reproducing conditions of Liu et al. 1995 / Chen
+//! et al. 1996; Chen, Hillman & Chi 2017, eqs. 111–114).
 
 use glam::{DMat3, DVec3};
 use slrkpm::integration::{snni, NodeOperands};

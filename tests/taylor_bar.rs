@@ -1,15 +1,15 @@
-//! Rung 6 of the verification ladder (DESIGN.md §4): the coarse aluminium Taylor bar
+//! Rung 6 of the verification ladder (docs/verification.md): the coarse aluminium Taylor bar
 //! (`scenarios/taylor_bar_coarse.ron`, 8,460 nodes) on the kinematic rigid plane for every
 //! nodal-integration scheme, and the same bar on the kernel-contact wall
 //! (`scenarios/taylor_bar_coarse_wall.ron`).
 //!
 //! **Reference.** Each coarse run is held to the full-resolution run of the same scheme
 //! (`scenarios/taylor_bar_plane.ron` and, for the wall, `scenarios/taylor_bar.ron`; 30,104
-//! nodes; the constants below, from the README's "Validation" tables). The references for
-//! the bar itself are Chen, Hillman & Chi (2017), Table 2, the converged finite-element bar
-//! (footprint radius 0.779 ± 0.006 cm, length 1.633 ± 0.002 cm, computed with CalculiX 2.20;
-//! decks in `../shared/peers/calculix/`) and the experimental height 1.651 cm (Wilkins &
-//! Guinan 1973); the tests here reach them only through the full-resolution runs.
+//! nodes; the constants below, from the tables of docs/validation.md, "The Taylor bar"). The
+//! references for the bar itself are Chen, Hillman & Chi (2017), Table 2, the converged
+//! finite-element bar (footprint radius 0.779 ± 0.006 cm, length 1.633 ± 0.002 cm, computed
+//! with CalculiX 2.20; decks in `peers/calculix/`) and the experimental height 1.651 cm
+//! (Wilkins & Guinan 1973); the tests here reach them only through the full-resolution runs.
 //!
 //! **Bands.**
 //! - **Height** within 1 % of the full-resolution value of the same scheme, which also keeps
@@ -34,7 +34,8 @@
 //! CFL 0.5; the stabilised schemes (NSNI, MSNNI and their VC forms) at 0.8
 //! ([`LONG_STEP_CFL`]). At 0.8 the step stays inside the stability limit
 //! `dt omega_max / 2 < 1`: with NSNI's stiffening that margin is at most 0.47 at CFL 0.5 in
-//! the full bar's plastic foot (README, "Validation"), so 0.75 at 0.8; the stabilised
+//! the full bar's plastic foot (measured at f421fa4), so
+//! 0.75 at 0.8; the stabilised
 //! schemes' coarse height and radius move by a fraction of a per cent. The unstabilised schemes stay at 0.5: at 0.8 SNNI's energy
 //! balance leaves the band while the bar comes to rest (+5.4 %), and DNI and VC-SNNI share
 //! its spurious modes.
@@ -45,10 +46,9 @@
 //! full-resolution values at 80 µs (at 30 µs the height is still 0.65–0.77 % below its final
 //! value: the bar springs back elastically). Nothing after 40 µs is checked here, such as
 //! the late failure of VC-NSNI at CFL 0.8 on the full-resolution kernel-contact wall
-//! (45.4 µs, with the bar at rest; README, "The wall").
+//! (45.4 µs, with the bar at rest; measured at f421fa4).
 //!
-//! The runs go one at a time ([`one_bar_at_a_time`]); the file takes about 6.5 minutes in a
-//! release build.
+//! The runs go one at a time ([`one_bar_at_a_time`]).
 
 use std::ops::Range;
 use std::path::Path;
@@ -238,7 +238,8 @@ const VISCOUS_END_TIME: f64 = 10e-6;
 /// scenario's CFL 0.5, through the impact only ([`VISCOUS_END_TIME`]). The viscosity acts
 /// only in compression, so its work is positive, and almost all of it is done at the impact:
 /// on the coarse bar 1.41 % of the initial kinetic energy by 2 µs, 1.65 % by 10 µs and
-/// 1.72 % by 40 µs; at full resolution 1.3 % over the whole run (README, "Validation").
+/// 1.72 % by 40 µs; at full resolution 1.3 % over the whole run (measured at
+/// f421fa4).
 /// At 10 µs the viscous work must exceed 1 % of the initial kinetic energy, and the energy
 /// balance, viscous work included, close within 2 % (measured +0.42 %).
 ///

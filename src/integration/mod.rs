@@ -1,5 +1,5 @@
 //! Nodal integration: the gradient operator `B_I(x_L)` at each integration node `L`
-//! (DESIGN.md §2.4; Chen, Hillman & Chi 2017, §"Nodal integration").
+//! (Chen, Hillman & Chi 2017, §"Nodal integration").
 //!
 //! Every scheme produces, for each node `L` and each neighbour `I` in row `L` of the
 //! neighbour list, a vector `grad^Psi_I(x_L)` stored aligned with the CSR indices

@@ -1,4 +1,5 @@
-//! The materials of the deformable bodies (DESIGN.md §2.5): one [`Material`] per body, one
+//! The materials of the deformable bodies (docs/method.md, "Material: hypoelastic J2
+//! plasticity, Johnson–Cook, Mie–Grüneisen"): one [`Material`] per body, one
 //! [`MaterialState`] per node, and the stress update that the stress stage, the stress
 //! points of the stabilisation ([`crate::integration::stress_points`]) and the material-point
 //! tests all call.

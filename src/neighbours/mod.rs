@@ -1,5 +1,5 @@
 //! Fixed-radius neighbour search in the current configuration, stored as CSR lists
-//! (DESIGN.md §2.2).
+//! (docs/method.md, "One time step", stage 2).
 //!
 //! Row `i` of a [`NeighbourList`] holds every node `j` of the same group (body) with
 //! `|x_j - x_i| < radius` of that group, `i` itself included, by ascending node index (nodes

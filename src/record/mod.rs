@@ -1,8 +1,8 @@
-//! Recording a run (after `Stage::Measure`, DESIGN.md §2): the one interface the time loop
-//! calls at every output interval, and the recorders behind it — `summary.json` / `history.csv`
-//! ([`summary`]), an MCAP file of particle frames, metrics and energies ([`mcap`]), a Rerun
-//! stream or `.rrd` file ([`rerun`], with the `rerun` cargo feature), and VTK files for
-//! ParaView ([`vtk`]).
+//! Recording a run (after `Stage::Measure`, docs/method.md, "One time step"; the files in
+//! docs/recording.md): the one interface the time loop calls at every output interval, and the
+//! recorders behind it — `summary.json` / `history.csv` ([`summary`]), an MCAP file of particle
+//! frames, metrics and energies ([`mcap`]), a Rerun stream or `.rrd` file ([`rerun`], with the
+//! `rerun` cargo feature), and VTK files for ParaView ([`vtk`]).
 //!
 //! The loop builds one [`Frame`] per recorded step and hands it to a [`Recorders`] fan-out;
 //! it does not know which recorders are active.

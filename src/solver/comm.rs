@@ -1,8 +1,8 @@
-//! The distributed-memory seam (DESIGN.md §6): every place where a run spread over several
-//! processes would exchange node data or reduce a quantity over all of them goes through
-//! [`Comm`]. This build runs in one address space, [`SingleProcess`], where each exchange
-//! is a no-op and each reduction the identity; the stages are written against the trait
-//! so that a message-passing implementation slots in without touching them.
+//! The distributed-memory seam (docs/method.md, "Module map"): every place where a run spread
+//! over several processes would exchange node data or reduce a quantity over all of them goes
+//! through [`Comm`]. This build runs in one address space, [`SingleProcess`], where each
+//! exchange is a no-op and each reduction the identity; the stages are written against the
+//! trait so that a message-passing implementation slots in without touching them.
 //!
 //! What crosses ranks, in the order the stages need it:
 //! 1. positions and velocities of ghost nodes, before the neighbour search

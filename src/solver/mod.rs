@@ -1,5 +1,5 @@
-//! The explicit time loop: [`Simulation::step`] runs the stages of DESIGN.md §2 in order,
-//! each a named call bracketed by a stage timer ([`Stage`]).
+//! The explicit time loop: [`Simulation::step`] runs the stages of docs/method.md, "One time
+//! step", in order, each a named call bracketed by a stage timer ([`Stage`]).
 //!
 //! Time integration is the explicit central-difference (leap-frog) scheme with lumped
 //! masses (Belytschko, Liu & Moran, *Nonlinear Finite Elements for Continua and Structures*,
@@ -56,7 +56,7 @@ pub use setup::estimated_memory_bytes;
 pub use stabilisation::Stabilisation;
 pub use state::{SimulationState, StateMismatch};
 
-/// The stages of one step, in the order they run (DESIGN.md §2).
+/// The stages of one step, in the order they run (docs/method.md, "One time step").
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Stage {
     /// `x += dt v` ([`motion`]).
@@ -194,7 +194,8 @@ pub struct Simulation {
 }
 
 impl Simulation {
-    /// Advance one step `t^n -> t^{n+1}`: one call per stage of DESIGN.md §2, each timed.
+    /// Advance one step `t^n -> t^{n+1}`: one call per stage of docs/method.md, "One time
+    /// step", each timed.
     pub fn step(&mut self) -> Result<(), StepError> {
         self.timed(Stage::Move, Self::move_nodes);
         // Chokepoint before the search: a non-finite position must not reach the cell list.

@@ -1,8 +1,8 @@
 //! [`super::Stage::Stress`]: the velocity gradient at every node,
 //! `L_L = sum_I v_I (x) grad^Psi_I(x_L)` with the trial gradients of the nodal integration,
 //! the material's objective stress update and return map ([`crate::material`]), the plastic
-//! work, the volume update `V_L *= exp(dt tr D)` (DESIGN.md §2.5) and the stabilisation's
-//! stress points ([`super::stabilisation`]).
+//! work, the volume update `V_L *= exp(dt tr D)` (docs/method.md, "One time step", stage 4)
+//! and the stabilisation's stress points ([`super::stabilisation`]).
 //!
 //! The VC boundary points' area vectors advance with the nodes' velocity gradients, and the
 //! work done against the VC correction of the test gradients is booked

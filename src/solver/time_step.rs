@@ -164,8 +164,9 @@ impl Simulation {
 
     /// `dt = cfl * min_L dt_L` over the deformable nodes (a rigid node has no frequency of
     /// its own: it moves with its body). For the bulk, `dt_b = V_L^(1/3) / c_L` with
-    /// `c = sqrt((K + 4G/3) / rho)` at the current density `rho = m / V` (DESIGN.md §2.9),
-    /// divided per node by the stabilisation's stiffening
+    /// `c = sqrt((K + 4G/3) / rho)` at the current density `rho = m / V` (docs/method.md,
+    /// "Time step, bulk viscosity and run checks"), divided per node by the stabilisation's
+    /// stiffening
     /// ([`GradientOperator::stiffening`](crate::integration::GradientOperator::stiffening));
     /// with a bulk viscosity, `V^(1/3) / (Q + sqrt(Q^2 + c^2))`
     /// ([`BulkViscosity::signal_speed`](crate::viscosity::BulkViscosity::signal_speed)), `c`
