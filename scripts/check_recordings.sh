@@ -2,6 +2,7 @@
 # Check slrkpm's recordings with real clients, as a user would read them:
 #   - the MCAP file with the PyPI `mcap` reader (+ `mcap-ros2-support`) and `rerun mcap check`;
 #   - the MCAP file and history.csv of a run killed with SIGKILL, read up to the cut;
+#   - the MCAP, .rrd and VTK files of a run stopped by SIGINT, each read by its client;
 #   - the README's Python example, run as written;
 #   - an `.rrd` file with `rerun rrd verify`, and every metric and energy in it by name;
 #   - the VTK files (`--vtk`) of a two-body run with VTK's own XML reader (PyPI `vtk`), equal
@@ -90,6 +91,25 @@ if any(abs(t - r) > 1e-9 * max(abs(r), 1e-12) for t, r in zip(times, rows)):
     sys.exit("the frames read are not the steps of the history rows")
 print(f"killed run: {len(rows)} whole history rows, {len(times)} MCAP frames read ({error or 'no error'} at the cut)")
 PY
+
+echo "== a run stopped by SIGINT: every recording closed and read by its own client"
+"$bin" run scenarios/taylor_bar_coarse.ron --set end_time=3e-6 --set output_interval=0.25e-6 \
+    --threads 1 --quiet --out "$work/stopped" --rrd "$work/stopped/run.rrd" \
+    --vtk "$work/stopped/vtk" >/dev/null 2>&1 &
+stopped=$!
+for _ in $(seq 1200); do
+    [[ -f $work/stopped/history.csv ]] && (($(wc -l <"$work/stopped/history.csv") > 4)) && break
+    kill -0 "$stopped" 2>/dev/null || { echo "the run ended before it was stopped" >&2; exit 1; }
+    sleep 0.1
+done
+kill -INT "$stopped"
+code=0
+wait "$stopped" || code=$?
+[[ $code -eq 130 ]] || { echo "the stopped run exited with $code, not 130" >&2; exit 1; }
+grep -q '"status": "interrupted"' "$work/stopped/summary.json"
+"$py" scripts/check_mcap.py "$work/stopped/particles.mcap"
+"$rerun" rrd verify "$work/stopped/run.rrd"
+"$py" scripts/check_vtk.py "$work/stopped/vtk/taylor_bar_coarse.pvd" "$work/stopped/particles.mcap"
 
 echo "== VTK files of a two-body run, read by VTK"
 "$bin" run scenarios/penetration_coarse.ron --set end_time=2e-6 --quiet \

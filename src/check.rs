@@ -315,10 +315,14 @@ impl fmt::Display for CheckReport {
         )?;
         writeln!(
             f,
-            "  recorded frames: about {} (bound {}); MCAP about {} before zstd (bound {})",
+            "  recorded frames: about {} (bound {}); MCAP {} before zstd (bound {})",
             count(s.frames),
             count(MAX_FRAMES),
-            bytes(s.mcap_bytes),
+            if s.mcap_bytes.is_infinite() {
+                bytes(s.mcap_bytes)
+            } else {
+                format!("about {}", bytes(s.mcap_bytes))
+            },
             bytes(MAX_MCAP_BYTES)
         )?;
         writeln!(

@@ -467,64 +467,70 @@ fn node_operators(
     } else {
         second.clear();
     }
-    let rows = split_rows_mut(gradients, &neighbours.offsets);
-    let second_rows: Vec<Option<&mut [Hessian]>> = if kind.stabilised() {
-        split_rows_mut(second, &neighbours.offsets)
-            .into_iter()
-            .map(Some)
-            .collect()
-    } else {
-        (0..rows.len()).map(|_| None).collect()
-    };
     // One slot per node; the uncapped stiffening of a stabilised scheme's node, else 1.
     stiffening.clear();
     stiffening.resize(particles.len(), 1.0);
     let node_operator = node_operator_for_this_cpu();
-    rows.into_par_iter()
-        .zip(second_rows)
-        .zip(stiffening.par_iter_mut())
-        .enumerate()
-        .map_init(
-            || (Vec::new(), Separations::default()),
-            |(scratch, separations): &mut (Vec<f64>, Separations),
-             (node, ((row_gradients, mut row_second), stiffening))| {
-                let body = &bodies[particles.body[node] as usize];
-                let row = neighbours.row(node);
-                if row.is_empty() {
-                    // A rigid body's node: no approximation of its own.
-                    return Ok(0);
-                }
-                let operands = NodeOperands {
-                    x: particles.position[node],
-                    volume: particles.volume[node],
-                    row,
-                    positions: &particles.position,
-                    kernel: &body.kernel,
-                };
-                // SAFETY: `node_operator_for_this_cpu` returns a wider build only where the
-                // CPU has its features; the baseline build is safe to call anywhere.
-                let result = unsafe {
-                    node_operator(
-                        kind,
-                        unresolved,
-                        &operands,
-                        separations,
-                        scratch,
-                        row_gradients,
-                        row_second.as_deref_mut(),
-                    )
-                };
-                if let Some(row_second) = row_second {
-                    let weights = stabilisation_weights(kind, operands.volume, beta);
-                    *stiffening =
-                        node_stiffening(row_gradients, row_second, weights / operands.volume);
-                }
-                result
-                    .map(usize::from)
-                    .map_err(|cause| ShapeFailure { node, cause })
-            },
-        )
-        .try_reduce(|| 0, |a, b| Ok(a + b))
+    let build = |(scratch, separations): &mut (Vec<f64>, Separations),
+                 node: usize,
+                 row_gradients: &mut [DVec3],
+                 row_second: Option<&mut [Hessian]>,
+                 stiffening: &mut f64| {
+        let body = &bodies[particles.body[node] as usize];
+        let row = neighbours.row(node);
+        if row.is_empty() {
+            // A rigid body's node: no approximation of its own.
+            return Ok(0);
+        }
+        let operands = NodeOperands {
+            x: particles.position[node],
+            volume: particles.volume[node],
+            row,
+            positions: &particles.position,
+            kernel: &body.kernel,
+        };
+        let mut row_second = row_second;
+        // SAFETY: `node_operator_for_this_cpu` returns a wider build only where the CPU has
+        // its features; the baseline build is safe to call anywhere.
+        let result = unsafe {
+            node_operator(
+                kind,
+                unresolved,
+                &operands,
+                separations,
+                scratch,
+                row_gradients,
+                row_second.as_deref_mut(),
+            )
+        };
+        if let Some(row_second) = row_second {
+            let weights = stabilisation_weights(kind, operands.volume, beta);
+            *stiffening = node_stiffening(row_gradients, row_second, weights / operands.volume);
+        }
+        result
+            .map(usize::from)
+            .map_err(|cause| ShapeFailure { node, cause })
+    };
+    let scratch = || (Vec::new(), Separations::default());
+    let rows = split_rows_mut(gradients, &neighbours.offsets);
+    if kind.stabilised() {
+        rows.into_par_iter()
+            .zip(split_rows_mut(second, &neighbours.offsets))
+            .zip(stiffening.par_iter_mut())
+            .enumerate()
+            .map_init(scratch, |buffers, (node, ((g, h), f))| {
+                build(buffers, node, g, Some(h), f)
+            })
+            .try_reduce(|| 0, |a, b| Ok(a + b))
+    } else {
+        rows.into_par_iter()
+            .zip(stiffening.par_iter_mut())
+            .enumerate()
+            .map_init(scratch, |buffers, (node, (g, f))| {
+                build(buffers, node, g, None, f)
+            })
+            .try_reduce(|| 0, |a, b| Ok(a + b))
+    }
 }
 
 /// The discrete strain energy `a(u, u) / 2` of a displacement field `u` under the linear

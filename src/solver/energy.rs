@@ -1,7 +1,7 @@
 //! The energy ledger: every energy of the bodies at the current full step, each computed on
 //! its own, so that their sum against the initial kinetic energy is a real check.
 
-use super::Simulation;
+use super::{Comm, Simulation};
 use crate::scatter::sums;
 
 /// Energy that left the bodies' kinetic and strain energy through other channels (J).
@@ -112,6 +112,9 @@ impl Simulation {
         });
         let work = &self.stabilisation.work;
         let [stabilisation] = sums(work.len(), |i| [work[i]]);
+        // Each process holds its own nodes' share of every energy and of the ledger.
+        let [kinetic, elastic, plastic, stabilisation] =
+            [kinetic, elastic, plastic, stabilisation].map(|e| self.comm.sum(e));
         let EnergyLedger {
             wall,
             contact,
@@ -119,6 +122,8 @@ impl Simulation {
             vc_correction,
             viscous,
         } = self.ledger;
+        let [wall, contact, gravity, vc_correction, viscous] =
+            [wall, contact, gravity, vc_correction, viscous].map(|e| self.comm.sum(e));
         Energies {
             kinetic,
             elastic,

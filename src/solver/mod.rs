@@ -15,20 +15,24 @@
 //! gravity forces on its nodes ([`rigid`]).
 //!
 //! Each stage lives in its own file and takes explicit borrows of what it reads and writes:
-//! [`motion`] (the move and the velocity update), [`stress`] (with [`stabilisation`]),
-//! [`force`], [`time_step`], [`rigid`], [`boundaries`], [`energy`], [`error`] (the
-//! chokepoint checks); [`setup`] builds a simulation from a scenario, [`state`] takes out
+//! [`motion`] (the move and the velocity update), [`neighbours`], [`shape_functions`],
+//! [`stress`] (with [`stabilisation`]), [`force`], [`contact`] (the hand-off to
+//! [`crate::contact`]), [`time_step`], [`rigid`], [`boundaries`], [`energy`], [`error`]
+//! (the chokepoint checks); [`setup`] builds a simulation from a scenario, [`state`] takes out
 //! and puts back what a checkpoint holds, and [`comm`] is the
 //! seam where a distributed-memory run exchanges and reduces.
 
 pub mod boundaries;
 pub mod comm;
+pub mod contact;
 pub mod energy;
 pub mod error;
 pub mod force;
 pub mod motion;
+pub mod neighbours;
 pub mod rigid;
 pub mod setup;
+pub mod shape_functions;
 pub mod stabilisation;
 pub mod state;
 pub mod stress;
@@ -40,8 +44,8 @@ use glam::{DMat3, DVec3};
 
 use crate::boundary::Boundary;
 use crate::contact::KernelContact;
-use crate::integration::{self, BoundaryFacets, GradientOperator, ShapeFailure};
-use crate::neighbours::{NeighbourList, SearchGroup, VerletSearch};
+use crate::integration::{BoundaryFacets, GradientOperator};
+use crate::neighbours::{NeighbourList, VerletSearch};
 use crate::particles::{Body, Particles};
 use crate::scatter::Scatter;
 use crate::scenario::Discretisation;
@@ -222,97 +226,6 @@ impl Simulation {
         let r = f(self);
         self.stage_times.seconds[stage as usize] += start.elapsed().as_secs_f64();
         r
-    }
-
-    /// [`Stage::Contact`]: the kernel contact of the current configuration
-    /// ([`KernelContact::update`]), with each node's dilatation slope from this step's
-    /// trial gradients for the layer's frequency bound.
-    pub fn update_contact(&mut self) {
-        let (p, bodies) = (&self.particles, &self.bodies);
-        let (neighbours, op) = (&self.neighbours, &self.operator);
-        let slope = |k: usize| {
-            if bodies[p.body[k] as usize].rigid() {
-                0.0
-            } else {
-                op.trial[neighbours.row_range(k)]
-                    .iter()
-                    .map(|g| g.length())
-                    .sum()
-            }
-        };
-        self.contact
-            .update(p, bodies, &self.rigid.rotation, self.dt, &slope);
-    }
-
-    /// [`Stage::Neighbours`]: exact fixed-radius neighbour rows per body in the current
-    /// configuration, with the radius the integration scheme needs (cell-list candidates
-    /// with a Verlet skin).
-    ///
-    /// With particles spread over ranks, the ghost layer one search radius thick is
-    /// exchanged just before this search ([`Comm::exchange_kinematics`]), and every later
-    /// stage reads neighbours only through these rows.
-    pub fn rebuild_neighbours(&mut self) {
-        self.comm.exchange_kinematics(&mut self.particles);
-        let groups = self.search_groups();
-        let kind = self.discretisation.integration;
-        let (bodies, p) = (&self.bodies, &self.particles);
-        // Each row only as wide as its own node's evaluation points need.
-        let row_radius = |i: usize| {
-            let kernel = &bodies[p.body[i] as usize].kernel;
-            integration::search_radius(kind, kernel.radius, p.volume[i].cbrt())
-        };
-        self.search
-            .update(&p.position, &groups, &row_radius, &mut self.neighbours);
-    }
-
-    /// One search group per deformable body, with the largest radius its integration scheme
-    /// needs now (rows are then cut to each node's own radius); rigid bodies get empty rows.
-    pub fn search_groups(&self) -> Vec<SearchGroup> {
-        let kind = self.discretisation.integration;
-        self.bodies
-            .iter()
-            .filter(|body| !body.rigid())
-            .map(|body| {
-                let max_volume = self.particles.volume[body.nodes.clone()]
-                    .iter()
-                    .fold(0.0f64, |a, &v| a.max(v));
-                SearchGroup {
-                    nodes: body.nodes.clone(),
-                    radius: integration::search_radius(kind, body.kernel.radius, max_volume.cbrt()),
-                }
-            })
-            .collect()
-    }
-
-    /// [`Stage::ShapeFunctions`]: semi-Lagrangian RK shape functions at the evaluation
-    /// points of the nodal integration, reduced to the gradient operator aligned with the
-    /// neighbour rows; `unresolved` says what to do where the neighbours do not resolve the
-    /// linear basis.
-    pub fn build_shape_functions(&mut self, unresolved: UnresolvedBasis) -> Result<(), StepError> {
-        self.operator
-            .build(
-                self.discretisation.integration,
-                self.discretisation.beta,
-                unresolved,
-                &self.particles,
-                &self.bodies,
-                &self.neighbours,
-                &self.facets,
-            )
-            .map_err(|ShapeFailure { node, cause }| {
-                let (body, particle) = self.locate(node);
-                StepError::Shape {
-                    step: self.step,
-                    body: body.to_string(),
-                    particle,
-                    node,
-                    cause,
-                }
-            })?;
-        self.constant_basis_nodes_max = self
-            .constant_basis_nodes_max
-            .max(self.operator.constant_basis_nodes);
-        Ok(())
     }
 
     /// Number of nodes.
