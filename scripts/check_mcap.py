@@ -3,7 +3,9 @@ decoder for the full-precision channel) and check it without slrkpm's help: ever
 one message per recorded step, the point cloud and the full-precision state of each frame agree,
 and the JSON messages carry the fields their JSON schemas declare.
 
-Usage: python check_mcap.py FILE.mcap
+Usage: python check_mcap.py FILE.mcap [STATUS]
+
+STATUS is the run's status the summary in the file must record (default: completed).
 """
 
 import base64
@@ -16,7 +18,7 @@ from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 
 
-def main(path):
+def main(path, status="completed"):
     with open(path, "rb") as f:
         reader = make_reader(f, decoder_factories=[DecoderFactory()])
         summary = reader.get_summary()
@@ -58,12 +60,12 @@ def main(path):
         assert np.array_equal(points["speed"], np.linalg.norm(v, axis=1).astype(np.float32)), key
         assert round(state.time * 1e9) == key[1], key
     run = json.loads(metadata["summary"]["summary.json"])
-    assert run["status"] == "completed", run["status"]
+    assert run["status"] == status, (run["status"], status)
     assert run["scenario"] == metadata["slrkpm"]["scenario"]
     frames = next(iter(counts.values()))
     print(f"{path}: {len(topics)} channels, {frames} messages each, "
-          f"{len(clouds)} point clouds equal to their full-precision frames: ok")
+          f"{len(clouds)} point clouds equal to their full-precision frames, run {status}: ok")
 
 
 if __name__ == "__main__":
-    main(sys.argv[1])
+    main(*sys.argv[1:3])

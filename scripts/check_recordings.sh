@@ -107,7 +107,7 @@ code=0
 wait "$stopped" || code=$?
 [[ $code -eq 130 ]] || { echo "the stopped run exited with $code, not 130" >&2; exit 1; }
 grep -q '"status": "interrupted"' "$work/stopped/summary.json"
-"$py" scripts/check_mcap.py "$work/stopped/particles.mcap"
+"$py" scripts/check_mcap.py "$work/stopped/particles.mcap" interrupted
 "$rerun" rrd verify "$work/stopped/run.rrd"
 "$py" scripts/check_vtk.py "$work/stopped/vtk/taylor_bar_coarse.pvd" "$work/stopped/particles.mcap"
 

@@ -23,14 +23,15 @@
 //! 9. **boundaries**: kinematic constraints (rigid planes);
 //! 10. **measure**: non-finite chokepoint and energies ([`metrics`]).
 //!
-//! Around the loop: scenarios in RON ([`scenario`]) and the checks and cost estimate made
-//! before a run ([`check`]), particle lattices ([`geometry`]),
+//! Around the loop: scenarios in RON ([`scenario`]; [`fields`] finds every number of one)
+//! and the checks and cost estimate made before a run ([`check`]), particle lattices ([`geometry`]),
 //! struct-of-arrays state ([`particles`]), the driver ([`run`]) that hands the recorded
 //! steps to the recorders ([`record`]: `summary.json`, `history.csv`, MCAP, Rerun, VTK)
 //! and writes the checkpoints a run resumes from ([`checkpoint`]), and the plots of a
 //! finished run ([`plot`]).
 
 pub mod check;
+pub mod fields;
 pub mod scenario;
 
 pub mod geometry;

@@ -289,86 +289,11 @@ fn fmt_vec(v: DVec3) -> String {
     format!("({}, {}, {})", v.x, v.y, v.z)
 }
 
-fn push_vec(out: &mut Vec<(String, f64)>, path: &str, v: DVec3) {
-    for (c, x) in ["x", "y", "z"].into_iter().zip(v.to_array()) {
-        out.push((format!("{path}.{c}"), x));
-    }
-}
-
-/// Every number of the scenario with its field path (enum variant names skipped).
-fn numbers(s: &Scenario) -> Vec<(String, f64)> {
-    let mut out = vec![
-        ("end_time".to_string(), s.end_time),
-        ("cfl".to_string(), s.cfl),
-        ("output_interval".to_string(), s.output_interval),
-        (
-            "discretisation.support".to_string(),
-            s.discretisation.support,
-        ),
-    ];
-    if let UnresolvedBasis::ConstantBasis { max_condition } = s.discretisation.unresolved_basis {
-        out.push((
-            "discretisation.unresolved_basis.max_condition".to_string(),
-            max_condition,
-        ));
-    }
-    for (j, b) in s.boundaries.iter().enumerate() {
-        match *b {
-            Boundary::RigidPlane { point, normal } => {
-                push_vec(&mut out, &format!("boundaries[{j}].point"), point);
-                push_vec(&mut out, &format!("boundaries[{j}].normal"), normal);
-            }
-        }
-    }
-    for (i, b) in s.bodies.iter().enumerate() {
-        let p = format!("bodies[{i}]");
-        match b.shape {
-            Shape::Cylinder {
-                base_centre,
-                radius,
-                height,
-            } => {
-                push_vec(&mut out, &format!("{p}.shape.base_centre"), base_centre);
-                out.push((format!("{p}.shape.radius"), radius));
-                out.push((format!("{p}.shape.height"), height));
-            }
-            Shape::Box { min, max } => {
-                push_vec(&mut out, &format!("{p}.shape.min"), min);
-                push_vec(&mut out, &format!("{p}.shape.max"), max);
-            }
-            Shape::Sphere { centre, radius } => {
-                push_vec(&mut out, &format!("{p}.shape.centre"), centre);
-                out.push((format!("{p}.shape.radius"), radius));
-            }
-            Shape::NosedRod {
-                nose_tip,
-                diameter,
-                length,
-            } => {
-                push_vec(&mut out, &format!("{p}.shape.nose_tip"), nose_tip);
-                out.push((format!("{p}.shape.diameter"), diameter));
-                out.push((format!("{p}.shape.length"), length));
-            }
-        }
-        out.push((format!("{p}.spacing"), b.spacing));
-        for (field, x) in b.material.numbers() {
-            out.push((format!("{p}.material.{field}"), x));
-        }
-        push_vec(&mut out, &format!("{p}.velocity"), b.velocity);
-    }
-    push_vec(&mut out, "gravity", s.gravity);
-    out.push((
-        "contact.rigid_layer_stiffness".to_string(),
-        s.contact.rigid_layer_stiffness,
-    ));
-    for (k, f) in s.friction.iter().enumerate() {
-        out.push((format!("friction[{k}].mu"), f.mu));
-    }
-    out
-}
-
 fn check_finite(s: &Scenario) -> Result<(), Problem> {
-    match numbers(s).into_iter().find(|(_, x)| !x.is_finite()) {
+    match crate::fields::floats(s)
+        .into_iter()
+        .find(|(_, x)| !x.is_finite())
+    {
         Some((field, x)) => Err(Problem::new(
             field,
             format!("must be a finite number, got {x}"),

@@ -216,57 +216,8 @@ impl Material {
 }
 
 impl Material {
-    /// Every number of the material with its field path below the material, for the
-    /// scenario's finiteness check.
-    pub fn numbers(&self) -> Vec<(String, f64)> {
-        let mut out = vec![
-            ("density".to_string(), self.density),
-            ("youngs_modulus".to_string(), self.youngs_modulus),
-            ("poisson_ratio".to_string(), self.poisson_ratio),
-            ("yield_stress".to_string(), self.yield_stress),
-        ];
-        let mut push = |field: &str, x: f64| out.push((field.to_string(), x));
-        match self.hardening {
-            Hardening::Perfect => {}
-            Hardening::Linear { modulus } => push("hardening.modulus", modulus),
-            Hardening::Power { a, n } => {
-                push("hardening.a", a);
-                push("hardening.n", n);
-            }
-            Hardening::JohnsonCook { b, n } => {
-                push("hardening.b", b);
-                push("hardening.n", n);
-            }
-        }
-        if let Some(r) = self.strain_rate {
-            push("strain_rate.c", r.c);
-            push("strain_rate.reference_rate", r.reference_rate);
-        }
-        if let Some(t) = self.thermal {
-            push("thermal.specific_heat", t.specific_heat);
-            push("thermal.taylor_quinney", t.taylor_quinney);
-            push("thermal.room_temperature", t.room_temperature);
-            push("thermal.melt_temperature", t.melt_temperature);
-            push("thermal.softening_exponent", t.softening_exponent);
-        }
-        if let EquationOfState::MieGruneisen { c0, s, gamma0, a } = self.equation_of_state {
-            push("equation_of_state.c0", c0);
-            push("equation_of_state.s", s);
-            push("equation_of_state.gamma0", gamma0);
-            push("equation_of_state.a", a);
-        }
-        if let Some(d) = self.damage {
-            push("damage.d1", d.d1);
-            push("damage.d2", d.d2);
-            push("damage.d3", d.d3);
-            push("damage.d4", d.d4);
-            push("damage.d5", d.d5);
-        }
-        out
-    }
-
-    /// Check every constant's range (its finiteness is the scenario's check of
-    /// [`Self::numbers`]): density, Young's modulus and yield stress (`A`) `> 0`, Poisson's
+    /// Check every constant's range (its finiteness is the scenario's check, over every
+    /// number [`crate::fields::floats`] finds): density, Young's modulus and yield stress (`A`) `> 0`, Poisson's
     /// ratio in `(-1, 0.5)`, hardening parameters `>= 0` (Johnson–Cook `n <= 1`), `C >= 0`,
     /// `epsdot_0 > 0`, `c_p > 0`, `0 <= beta <= 1`, `m > 0`, `T_room < T_melt`, `c0 > 0`,
     /// `s >= 0`.
