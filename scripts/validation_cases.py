@@ -1,8 +1,11 @@
 #!/usr/bin/env python3
 """The validation set of slrkpm and the tables of docs/validation.md made from it.
 
-    scripts/validation_cases.py list SET            the cases of SET (coarse, full): id, then the
-                                                    arguments of `slrkpm run` (one case per line)
+    scripts/validation_cases.py list SET DIR        the cases of SET (coarse, full): id, then the
+                                                    arguments of `slrkpm run` (one case per line);
+                                                    the scenarios a case derives from a shipped
+                                                    one (DERIVED) are written into DIR first
+    scripts/validation_cases.py scenario NAME       print the derived scenario NAME (DERIVED)
     scripts/validation_cases.py tables RUNS DOC     rewrite every table of DOC between its
                                                     `<!-- validation:NAME -->` and
                                                     `<!-- /validation:NAME -->` markers from the
@@ -11,9 +14,10 @@
                                                     fail unless every case of SET has its row
 
 Driven by scripts/validate.sh. Standard library only. The reference values beside the
-results (the paper's Table 2, the finite-element radius, the cavity-expansion model) are
-literature values, given here once; every slrkpm number in the tables comes from a
-summary.json.
+results (the paper's Table 2, the finite-element radius, Johnson & Cook's copper bars, the
+other codes' copper bar, the cavity-expansion model) are given here once; every slrkpm
+number in the tables comes from a summary.json, except the copper comparison's runs of
+docs/validation/peers/copper/run.sh (COPPER_PEERS), which are not cases.
 """
 
 import json
@@ -60,6 +64,77 @@ VARIANTS = {
 }
 
 
+# Johnson & Cook (1983), Table 2: their OFHC copper Taylor tests (L0 25.4 mm, D0 7.62 mm,
+# 295 K), scenarios/taylor_copper_<velocity>.ron: striking velocity (m/s) -> measured final
+# length and largest diameter (mm). Targets: length within 3 %, diameter within 5 %.
+COPPER_TESTS = {"130": (19.56, 9.91), "146": (18.69, 10.67), "190": (16.21, 13.56)}
+# The copper bars of each set: spacing (m), overrides. The coarse bar's wall is three layers
+# deep at its spacing; the scenarios' own spacing is 0.33 mm.
+COPPER = {
+    "coarse": ("0.0005", ["bodies[bar].spacing=0.0005", "bodies[wall].spacing=0.0005", "bodies[wall].shape.min.z=-0.0015"]),
+    "full": ("0.00033", []),
+}
+# The 190 m/s copper bar with one law in other codes (isothermal, the Johnson-Cook hardening
+# times a fixed rate factor 1.25, or Johnson-Cook's rate term without heating), from
+# docs/validation/peers/copper/run.sh with the code of 68ae0ad, 2026-12-21. None is a case:
+# CalculiX and LAMMPS-SMD write no summary.json, and the slrkpm rows, runs of
+# cu190_iso_plane.ron, were kept without theirs. (code, material, length mm, face radius mm)
+FIXED_RATE = "fixed rate factor"
+JC_RATE_NO_HEAT = "Johnson–Cook rate term, no heating"
+COPPER_PEERS = [
+    ("CalculiX, 6 × 40 elements (radial × axial)", FIXED_RATE, 17.47, 6.91),
+    ("CalculiX, 8 × 53", FIXED_RATE, 17.47, 6.98),
+    ("CalculiX, 10 × 67", FIXED_RATE, 17.47, 7.02),
+    ("LAMMPS-SMD, 0.476 mm", FIXED_RATE, 18.03, 6.96),
+    ("slrkpm SNNI, kinematic plane, 0.5 mm", FIXED_RATE, 17.56, 6.63),
+    ("slrkpm SNNI, kinematic plane, 0.33 mm", FIXED_RATE, 17.60, 6.92),
+    ("LAMMPS-SMD, 0.476 mm", JC_RATE_NO_HEAT, 17.79, 6.98),
+    ("slrkpm SNNI, kinematic plane, 0.5 mm", JC_RATE_NO_HEAT, 17.54, 6.60),
+]
+# The Johnson-Cook plate of each set: case id suffix, overrides (the scenario's own spacing
+# is 1 mm); "without damage" sets a fracture strain never reached.
+PERFORATION_DAMAGE = "scenarios/perforation_damage.ron"
+PLATE = {"coarse": ("_coarse", ["bodies[plate].spacing=0.002"]), "full": ("", [])}
+NO_DAMAGE = "bodies[plate].material.damage.d1=1e6"
+# The aluminium Taylor bar with the Mie-Grüneisen equation of state of 6061 (the constants of
+# the flyer-plate test, tests/materials.rs), SNNI on the kernel-contact wall: case id,
+# scenario (DERIVED), the linear-pressure case it is compared with.
+MIE_GRUNEISEN = "MieGruneisen(c0: 5350.0, s: 1.34, gamma0: 2.0)"
+MIE = {
+    "coarse": ("mie_coarse_wall_Snni", "taylor_bar_coarse_wall_mie.ron", "coarse_wall_Snni"),
+    "full": ("mie_wall_Snni", "taylor_bar_mie.ron", "wall_Snni"),
+}
+# Scenarios made from a shipped one by a change `--set` cannot make (an enum variant with
+# fields), written by `list SET DIR`: file name -> (shipped scenario, what is changed,
+# [(text, replacement)], each text found exactly once).
+DERIVED = {
+    f"{base}_mie.ron": (
+        f"scenarios/{base}.ron",
+        f"equation_of_state: {MIE_GRUNEISEN} in the bar's material",
+        [
+            (f'name: "{base}"', f'name: "{base}_mie"'),
+            (
+                "hardening: Power(a: 125.0, n: 0.1),",
+                f"hardening: Power(a: 125.0, n: 0.1),\n                equation_of_state: {MIE_GRUNEISEN},",
+            ),
+        ],
+    )
+    for base in ["taylor_bar_coarse_wall", "taylor_bar"]
+}
+
+
+def derived(name):
+    """The text of the derived scenario `name` (DERIVED)."""
+    base, what, edits = DERIVED[name]
+    with open(base) as f:
+        text = f.read()
+    for old, new in edits:
+        if text.count(old) != 1:
+            sys.exit(f"{base}: {old!r} occurs {text.count(old)} times, not once: fix DERIVED")
+        text = text.replace(old, new)
+    return f"// {base} with {what} (scripts/validation_cases.py scenario {name}).\n{text}"
+
+
 def fe_cell(value):
     return f"{value[0]:.3f} ± {value[1]:.3f}"
 
@@ -90,6 +165,14 @@ def cases(which):
         out.append(("perforation", "scenarios/perforation.ron", []))
     else:
         sys.exit(f"unknown set {which!r}: coarse or full")
+    h, sets = COPPER[which]
+    for v in COPPER_TESTS:
+        out.append((f"copper_{v}_{h}", f"scenarios/taylor_copper_{v}.ron", sets))
+    suffix, sets = PLATE[which]
+    out.append((f"perforation_no_damage{suffix}", PERFORATION_DAMAGE, sets + [NO_DAMAGE]))
+    out.append((f"perforation_damage{suffix}", PERFORATION_DAMAGE, sets))
+    cid, scenario, _ = MIE[which]
+    out.append((cid, scenario, ["discretisation.integration=Snni"]))
     return out
 
 
@@ -330,16 +413,20 @@ def readme_taylor(runs):
     return table(header, rows), missing
 
 
+README_PENETRATION = ["penetration", "perforation", "perforation_no_damage", "perforation_damage"]
+
+
 def readme_penetration(runs):
     """The README's penetration and perforation table: each full-size run beside the
     cavity-expansion reference."""
     header = ["scenario", "result", "cavity-expansion reference", "difference", "energy balance"]
     rows, missing = [], []
-    for cid in ["penetration", "perforation"]:
+    for cid in README_PENETRATION:
         s = load(runs, cid)
+        scenario = "perforation_damage" if cid.startswith("perforation_") else cid
         if s is None or status_cell(s):
             missing += [cid] if s is None else []
-            rows.append([f"`{cid}.ron`", NOT_RUN if s is None else status_cell(s), "", "", ""])
+            rows.append([f"`{scenario}.ron`", NOT_RUN if s is None else status_cell(s), "", "", ""])
             continue
         p = s["penetration"]
         text, _ = energy(s)
@@ -348,12 +435,190 @@ def readme_penetration(runs):
             rows.append([f"`{cid}.ron`: rigid rod into aluminium, {p['striking_velocity_m_s']:.0f} m/s", f"deepest P/D {got:.3f}", f"P/D {ref:.3f} (Forrestal & Luk 1988)", f"{100 * (got / ref - 1):+.1f} %", text])
         else:
             got, ref = p["residual_velocity_m_s"], p["cavity_expansion_residual_velocity_m_s"]
-            rows.append([f"`{cid}.ron`: rigid rod through a 1D plate, {p['striking_velocity_m_s']:.0f} m/s", f"residual velocity {got:.1f} m/s", f"{ref:.1f} m/s (thick target)", f"{100 * (got / ref - 1):+.1f} %", text])
+            what = {
+                "perforation": "rigid rod through a 1D plate",
+                "perforation_no_damage": "the same rod, Johnson–Cook plate, no damage",
+                "perforation_damage": "the same with Johnson–Cook damage",
+            }[cid]
+            rows.append([f"`{scenario}.ron`: {what}, {p['striking_velocity_m_s']:.0f} m/s", f"residual velocity {got:.1f} m/s", f"{ref:.1f} m/s (thick target)", f"{100 * (got / ref - 1):+.1f} %", text])
+    return table(header, rows), missing
+
+
+def copper_measures(s, v):
+    """Length, largest diameter and bottom-layer diameter (mm) of a copper bar, and the
+    deviations of the first two from Johnson & Cook's (%)."""
+    m = bar(s)
+    length, diameter = 10 * m["height_cm"], 20 * m["radius_max_cm"]
+    measured = COPPER_TESTS[v]
+    return (
+        length,
+        diameter,
+        20 * m["radius_bottom_layer_cm"],
+        100 * (length / measured[0] - 1),
+        100 * (diameter / measured[1] - 1),
+    )
+
+
+def copper_ids():
+    return [c[0] for which in ["coarse", "full"] for c in cases(which) if c[0].startswith("copper_")]
+
+
+def copper(runs):
+    header = ["scenario", "spacing", "length (mm)", "measured", "diameter, farthest node / bottom layer (mm)", "measured", "peak T (K)", "energy balance", "steps", "wall time", "commit, date"]
+    rows, missing = [], []
+    for cid in copper_ids():
+        _, v, h = cid.split("_")
+        head = [f"`taylor_copper_{v}.ron`", f"{1e3 * float(h):g} mm"]
+        s = load(runs, cid)
+        if s is None:
+            missing.append(cid)
+            rows.append(head + [NOT_RUN] + [""] * 8)
+            continue
+        head[1] += f" ({s['body_nodes']['bar']:,} bar nodes)"
+        failed = status_cell(s)
+        if failed:
+            rows.append(head + [failed] + [""] * 7 + [provenance(s)])
+            continue
+        length, diameter, bottom, dl, dd = copper_measures(s, v)
+        rows.append(head + [
+            f"{length:.2f} ({dl:+.1f} %)",
+            f"{COPPER_TESTS[v][0]:.2f}",
+            f"{diameter:.2f} ({dd:+.1f} %) / {bottom:.2f}",
+            f"{COPPER_TESTS[v][1]:.2f}",
+            f"{s['material_maxima']['temperature_k']:.0f}",
+            energy(s)[0],
+            f"{s['steps']:,}",
+            f"{s['wall_seconds']:.0f} s",
+            provenance(s),
+        ])
+    return table(header, rows), missing
+
+
+COPPER_CODES = "copper_190_0.00033"
+
+
+def copper_codes(runs):
+    """The 190 m/s copper bar in three codes: the other codes' rows (COPPER_PEERS), slrkpm's
+    run of the scenario, the experiment."""
+    header = ["code, discretisation", "material", "length (mm)", "impact-face radius (mm)"]
+    rows = [[code, material, f"{length:.2f}", f"{radius:.2f}"] for code, material, length, radius in COPPER_PEERS]
+    label = ["slrkpm SNNI, kernel-contact wall, 0.33 mm", "Johnson–Cook with heating (the table above)"]
+    s, missing = load(runs, COPPER_CODES), []
+    if s is None:
+        missing.append(COPPER_CODES)
+        rows.append(label + [NOT_RUN, ""])
+    elif status_cell(s):
+        rows.append(label + [status_cell(s), ""])
+    else:
+        length, diameter, _, _, _ = copper_measures(s, "190")
+        rows.append(label + [f"{length:.2f}", f"{diameter / 2:.2f}"])
+    measured = COPPER_TESTS["190"]
+    rows.append(["experiment (Johnson & Cook 1983)", "", f"{measured[0]:.2f}", f"{measured[1] / 2:.2f}"])
+    return table(header, rows), missing
+
+
+def readme_copper(runs):
+    """The README's copper table: each bar's length and largest diameter beside Johnson &
+    Cook's."""
+    header = ["impact", "length (mm): slrkpm / measured", "largest diameter (mm): slrkpm / measured"]
+    rows, missing, seen = [], [], set()
+    for cid in copper_ids():
+        _, v, h = cid.split("_")
+        label = f"{v} m/s, {1e3 * float(h):g} mm"
+        s = load(runs, cid)
+        if s is None or status_cell(s):
+            missing += [cid] if s is None else []
+            rows.append([label, NOT_RUN if s is None else status_cell(s), ""])
+            continue
+        if h not in seen:
+            label += f" ({s['body_nodes']['bar']:,} nodes)"
+            seen.add(h)
+        length, diameter, _, dl, dd = copper_measures(s, v)
+        measured = COPPER_TESTS[v]
+        rows.append([label, f"{length:.2f} / {measured[0]:.2f} ({dl:+.1f} %)", f"{diameter:.2f} / {measured[1]:.2f} ({dd:+.1f} %)"])
+    return table(header, rows), missing
+
+
+def plate_ids():
+    return [
+        c[0]
+        for which in ["coarse", "full"]
+        for c in cases(which)
+        if c[0].startswith(("perforation_damage", "perforation_no_damage"))
+    ]
+
+
+def perforation_damage(runs):
+    header = ["plate", "spacing", "residual velocity (m/s)", "thick-target reference (m/s)", "perforated", "largest damage", "peak T (K)", "energy balance", "steps", "wall time", "commit, date"]
+    rows, missing = [], []
+    for cid in plate_ids():
+        plate = "Johnson–Cook, no damage" if "no_damage" in cid else "Johnson–Cook with damage"
+        head = [plate, "2 mm" if cid.endswith("_coarse") else "1 mm"]
+        s = load(runs, cid)
+        if s is None:
+            missing.append(cid)
+            rows.append(head + [NOT_RUN] + [""] * 8)
+            continue
+        head[1] += f" ({s['body_nodes']['plate']:,} plate nodes)"
+        failed = status_cell(s)
+        if failed:
+            rows.append(head + [failed] + [""] * 7 + [provenance(s)])
+            continue
+        p, mx = s["penetration"], s["material_maxima"]
+        ref = p["cavity_expansion_residual_velocity_m_s"]
+        rows.append(head + [
+            f"{p['residual_velocity_m_s']:.1f}",
+            "" if ref is None else f"{ref:.1f}",
+            "yes" if p["perforated"] else "no",
+            f"{mx['damage']:.2f}",
+            f"{mx['temperature_k']:.0f}",
+            energy(s)[0],
+            f"{s['steps']:,}",
+            f"{s['wall_seconds']:.0f} s",
+            provenance(s),
+        ])
+    return table(header, rows), missing
+
+
+def mie_gruneisen(runs):
+    """Each aluminium bar with the Mie-Grüneisen equation of state beside the same bar with
+    the linear pressure."""
+    header = ["bar", "equation of state", "height (cm)", "bottom-layer radius (cm)", "farthest node (cm)", "energy balance", "steps", "wall time", "commit, date"]
+    rows, missing = [], []
+    for which, size in [("coarse", "0.5 mm, `taylor_bar_coarse_wall.ron`"), ("full", "0.33 mm, `taylor_bar.ron`")]:
+        mie, _, linear = MIE[which]
+        base = None
+        for cid, eos in [(linear, "linear"), (mie, "Mie–Grüneisen")]:
+            head = [f"{size}, SNNI", eos]
+            s = load(runs, cid)
+            if s is None:
+                missing.append(cid)
+                rows.append(head + [NOT_RUN] + [""] * 6)
+                continue
+            failed = status_cell(s)
+            if failed:
+                rows.append(head + [failed] + [""] * 5 + [provenance(s)])
+                continue
+            m = bar(s)
+            keys = ["height_cm", "radius_bottom_layer_cm", "radius_max_cm"]
+            if eos == "linear":
+                base = m
+                cells = [f"{m[k]:.4f}" for k in keys]
+            else:
+                cells = [f"{m[k]:.4f}" + (f" ({100 * (m[k] / base[k] - 1):+.2f} %)" if base else "") for k in keys]
+            rows.append(head + cells + [energy(s)[0], f"{s['steps']:,}", f"{s['wall_seconds']:.0f} s", provenance(s)])
     return table(header, rows), missing
 
 
 def commands(which):
-    return "\n".join(f"    {command(c)} --out out/validate/{c[0]}" for c in cases(which))
+    """The commands of the set `which`, after those that write its derived scenarios."""
+    lines = []
+    for name in sorted({c[1] for c in cases(which)} & DERIVED.keys()):
+        base, what, _ = DERIVED[name]
+        lines.append(f"    # {name}: {base} with {what}")
+        lines.append(f"    scripts/validation_cases.py scenario {name} > {name}")
+    lines += [f"    {command(c)} --out out/validate/{c[0]}" for c in cases(which)]
+    return "\n".join(lines)
 
 
 TABLES = {
@@ -364,6 +629,11 @@ TABLES = {
     "perforation": lambda runs: penetration(runs, ["perforation_coarse", "perforation"]),
     "readme-taylor": readme_taylor,
     "readme-penetration": readme_penetration,
+    "copper": copper,
+    "copper-codes": copper_codes,
+    "readme-copper": readme_copper,
+    "perforation-damage": perforation_damage,
+    "mie-gruneisen": mie_gruneisen,
     "commands-coarse": lambda runs: (commands("coarse"), []),
     "commands-full": lambda runs: (commands("full"), []),
 }
@@ -377,7 +647,12 @@ SHOWS = {
     "penetration": lambda: ["penetration_coarse", "penetration"],
     "perforation": lambda: ["perforation_coarse", "perforation"],
     "readme-taylor": lambda: [f"wall_{k}" for k in ["Dni", "Snni", "VcSnni", "VcNsni", "VcMsnni"]],
-    "readme-penetration": lambda: ["penetration", "perforation"],
+    "readme-penetration": lambda: README_PENETRATION,
+    "copper": copper_ids,
+    "copper-codes": lambda: [COPPER_CODES],
+    "readme-copper": copper_ids,
+    "perforation-damage": plate_ids,
+    "mie-gruneisen": lambda: [cid for which in ["coarse", "full"] for cid in (MIE[which][0], MIE[which][2])],
 }
 
 
@@ -397,9 +672,17 @@ def render(runs, text):
 
 
 def main(argv):
-    if len(argv) >= 2 and argv[0] == "list":
-        for case in cases(argv[1]):
-            print(case[0], case[1], *[a for s in case[2] for a in ("--set", s)])
+    if len(argv) == 3 and argv[0] == "list":
+        for cid, scenario, sets in cases(argv[1]):
+            if scenario in DERIVED:
+                path = os.path.join(argv[2], scenario)
+                with open(path, "w") as f:
+                    f.write(derived(scenario))
+                scenario = path
+            print(cid, scenario, *[a for s in sets for a in ("--set", s)])
+        return 0
+    if len(argv) == 2 and argv[0] == "scenario" and argv[1] in DERIVED:
+        sys.stdout.write(derived(argv[1]))
         return 0
     if (len(argv) == 3 and argv[0] == "tables") or (len(argv) == 4 and argv[0] == "check"):
         runs, doc = argv[1], argv[2]
