@@ -13,6 +13,7 @@ use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use slrkpm::checkpoint::{self, ScenarioSource};
+use slrkpm::material::MaterialState;
 use slrkpm::record::Recorders;
 use slrkpm::report::{HistoryRow, Status};
 use slrkpm::run::{run_controlled, CheckpointPolicy, Resume, RunControl, RunResult};
@@ -75,8 +76,30 @@ fn row_bits(r: &HistoryRow) -> Vec<u64> {
     bits
 }
 
-/// Assert that `a` and `b` hold bitwise the same positions, velocities, stresses, plastic
-/// strains and volumes.
+/// The bits of every field of a node's material state.
+fn state_bits(m: &MaterialState) -> [u64; 6] {
+    let MaterialState {
+        eps_p,
+        plastic_strain_rate,
+        temperature,
+        damage,
+        internal_energy,
+        relative_volume,
+    } = *m;
+    [
+        eps_p,
+        plastic_strain_rate,
+        temperature,
+        damage,
+        internal_energy,
+        relative_volume,
+    ]
+    .map(f64::to_bits)
+}
+
+/// Assert that `a` and `b` hold bitwise the same positions, velocities, stresses, material
+/// states (plastic strain and its rate, temperature, damage, internal energy, relative
+/// volume) and volumes.
 fn assert_same_nodes(a: &Simulation, b: &Simulation, case: &str) {
     let (p, q) = (&a.particles, &b.particles);
     assert_eq!(p.len(), q.len(), "{case}: node count");
@@ -87,7 +110,7 @@ fn assert_same_nodes(a: &Simulation, b: &Simulation, case: &str) {
                 == q.velocity[i].to_array().map(f64::to_bits)
             && p.stress[i].to_cols_array().map(f64::to_bits)
                 == q.stress[i].to_cols_array().map(f64::to_bits)
-            && p.material_state[i].eps_p.to_bits() == q.material_state[i].eps_p.to_bits()
+            && state_bits(&p.material_state[i]) == state_bits(&q.material_state[i])
             && p.volume[i].to_bits() == q.volume[i].to_bits();
         assert!(same, "{case}: node {i} differs after the resume");
     }
@@ -97,10 +120,11 @@ fn assert_same_nodes(a: &Simulation, b: &Simulation, case: &str) {
 /// `every` s; resume from the first checkpoint the run wrote (about halfway) and check that
 /// the resumed run ends bitwise where the uninterrupted one did: every history row after the
 /// checkpoint, and every node.
-fn resumed_is_bitwise(file: &str, overrides: &[&str], every: f64, threads: usize) {
+/// Returns the resumed run's final state.
+fn resumed_is_bitwise(file: &str, overrides: &[&str], every: f64, threads: usize) -> Simulation {
     let overrides: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
     let (_, source) = load(file, &[]);
-    resumed_source_is_bitwise(source, &overrides, every, threads);
+    resumed_source_is_bitwise(source, &overrides, every, threads)
 }
 
 /// [`resumed_is_bitwise`] for the scenario of `source` with `overrides` added.
@@ -109,7 +133,7 @@ fn resumed_source_is_bitwise(
     overrides: &[String],
     every: f64,
     threads: usize,
-) {
+) -> Simulation {
     let file = source.file.clone();
     let case = format!("{file} {overrides:?} on {threads} thread(s)");
     let dir = scratch(&format!(
@@ -185,8 +209,9 @@ fn resumed_source_is_bitwise(
         assert!(after >= 2, "{case}: only {after} rows after the checkpoint");
         let resumed_from = resumed.summary.resumed_from.expect("says it was resumed");
         assert_eq!((resumed_from.step, resumed_from.time), (step, time));
-    });
-    let _ = std::fs::remove_dir_all(&dir);
+        let _ = std::fs::remove_dir_all(&dir);
+        resumed.simulation
+    })
 }
 
 /// About 24 steps of the coarse bar, on the kinematic plane (the scenario's) and on its
@@ -226,6 +251,56 @@ fn frictional_kernel_contact_resumes_bitwise() {
     let (_, source) = with_friction();
     let set: Vec<String> = BAR.iter().map(|s| s.to_string()).collect();
     resumed_source_is_bitwise(source, &set, BAR_EVERY, 2);
+}
+
+/// The material states that carry history beyond the plastic strain: a Johnson–Cook plate
+/// with adiabatic heating and damage (the coarse `perforation_damage.ron`, to 6 µs, its
+/// damage and temperature growing under the nose), and the coarse bar with the
+/// Mie–Grüneisen equation of state (internal energy and relative volume), each resumed
+/// bitwise on two threads; the resumed run's temperature, damage and internal energy are
+/// checked to have moved, so the comparison covers them.
+#[test]
+fn heating_damage_and_equation_of_state_resume_bitwise() {
+    let plate = [
+        "bodies[plate].spacing=0.002",
+        "end_time=6e-6",
+        "output_interval=1e-6",
+    ];
+    let sim = resumed_is_bitwise("perforation_damage.ron", &plate, 2.5e-6, 2);
+    let largest = |f: fn(&MaterialState) -> f64, sim: &Simulation| {
+        sim.particles
+            .material_state
+            .iter()
+            .map(f)
+            .fold(0.0, f64::max)
+    };
+    // The plate's nodes start at room temperature (the rod's have no thermal model: 0).
+    let coolest = sim
+        .particles
+        .material_state
+        .iter()
+        .map(|m| m.temperature)
+        .filter(|&t| t > 0.0)
+        .fold(f64::INFINITY, f64::min);
+    assert!(largest(|m| m.damage, &sim) > 0.0, "no damage to compare");
+    assert!(
+        largest(|m| m.temperature, &sim) > coolest + 1.0,
+        "no heating to compare"
+    );
+    let (_, source) = load("taylor_bar_coarse.ron", &[]);
+    let text = source.text.replacen(
+        "hardening: Power(a: 125.0, n: 0.1),",
+        "hardening: Power(a: 125.0, n: 0.1),\n equation_of_state: MieGruneisen(c0: 5350.0, s: 1.34, gamma0: 2.0),",
+        1,
+    );
+    assert_ne!(text, source.text, "the bar's hardening line moved");
+    let (_, mie) = parse("taylor_bar_coarse.ron (Mie-Gruneisen)", text, &[]);
+    let set: Vec<String> = BAR.iter().map(|s| s.to_string()).collect();
+    let sim = resumed_source_is_bitwise(mie, &set, BAR_EVERY, 2);
+    assert!(
+        largest(|m| m.internal_energy.abs(), &sim) > 0.0,
+        "no internal energy to compare"
+    );
 }
 
 #[test]
