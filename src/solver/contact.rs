@@ -4,9 +4,10 @@
 use super::Simulation;
 
 impl Simulation {
-    /// [`Stage::Contact`]: the kernel contact of the current configuration
-    /// ([`KernelContact::update`]), with each node's dilatation slope from this step's
-    /// trial gradients for the layer's frequency bound.
+    /// [`Stage::Contact`](super::Stage::Contact): the kernel contact of the current
+    /// configuration ([`KernelContact::update`](crate::contact::KernelContact::update)), with
+    /// each node's dilatation slope from this step's trial gradients for the layer's
+    /// frequency bound.
     pub fn update_contact(&mut self) {
         let (p, bodies) = (&self.particles, &self.bodies);
         let (neighbours, op) = (&self.neighbours, &self.operator);

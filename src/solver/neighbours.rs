@@ -7,9 +7,9 @@ use crate::integration;
 use crate::neighbours::SearchGroup;
 
 impl Simulation {
-    /// [`Stage::Neighbours`]: exact fixed-radius neighbour rows per body in the current
-    /// configuration, with the radius the integration scheme needs (cell-list candidates
-    /// with a Verlet skin).
+    /// [`Stage::Neighbours`](super::Stage::Neighbours): exact fixed-radius neighbour rows per
+    /// body in the current configuration, with the radius the integration scheme needs
+    /// (cell-list candidates with a Verlet skin).
     ///
     /// With particles spread over ranks, the ghost layer one search radius thick is
     /// exchanged just before this search ([`Comm::exchange_kinematics`]), and every later

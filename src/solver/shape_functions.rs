@@ -7,10 +7,10 @@ use crate::integration::ShapeFailure;
 use crate::shape::UnresolvedBasis;
 
 impl Simulation {
-    /// [`Stage::ShapeFunctions`]: semi-Lagrangian RK shape functions at the evaluation
-    /// points of the nodal integration, reduced to the gradient operator aligned with the
-    /// neighbour rows; `unresolved` says what to do where the neighbours do not resolve the
-    /// linear basis.
+    /// [`Stage::ShapeFunctions`](super::Stage::ShapeFunctions): semi-Lagrangian RK shape
+    /// functions at the evaluation points of the nodal integration, reduced to the gradient
+    /// operator aligned with the neighbour rows; `unresolved` says what to do where the
+    /// neighbours do not resolve the linear basis.
     pub fn build_shape_functions(&mut self, unresolved: UnresolvedBasis) -> Result<(), StepError> {
         self.operator
             .build(
