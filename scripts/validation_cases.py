@@ -17,7 +17,7 @@ Driven by scripts/validate.sh. Standard library only. The reference values besid
 results (the paper's Table 2, the finite-element radius, Johnson & Cook's copper bars, the
 other codes' copper bar, the cavity-expansion model) are given here once; every slrkpm
 number in the tables comes from a summary.json, except the copper comparison's runs of
-docs/validation/peers/copper/run.sh (COPPER_PEERS), which are not cases.
+peers/copper/run.sh (COPPER_PEERS), which are not cases.
 """
 
 import json
@@ -76,7 +76,7 @@ COPPER = {
 }
 # The 190 m/s copper bar with one law in other codes (isothermal, the Johnson-Cook hardening
 # times a fixed rate factor 1.25, or Johnson-Cook's rate term without heating), from
-# docs/validation/peers/copper/run.sh with the code of 68ae0ad, 2026-12-21. None is a case:
+# peers/copper/run.sh with the code of 68ae0ad, 2026-12-21. None is a case:
 # CalculiX and LAMMPS-SMD write no summary.json, and the slrkpm rows, runs of
 # cu190_iso_plane.ron, were kept without theirs. (code, material, length mm, face radius mm)
 FIXED_RATE = "fixed rate factor"
