@@ -215,6 +215,18 @@ def status_cell(s):
 NOT_RUN = "not yet run"
 
 
+def unfinished_row(head, s, width):
+    """The row of a case with no summary (`None`: not yet run) or a run that did not complete
+    (its status, then its provenance in the last cell), `width` cells after `head`; None for
+    a completed run."""
+    if s is None:
+        return head + [NOT_RUN] + [""] * (width - 1)
+    failed = status_cell(s)
+    if failed:
+        return head + [failed] + [""] * (width - 2) + [provenance(s)]
+    return None
+
+
 def paper_cell(paper):
     return f"{paper[0]:.3f} / {paper[1]:.3f}" if paper else ""
 
@@ -470,14 +482,12 @@ def copper(runs):
         _, v, h = cid.split("_")
         head = [f"`taylor_copper_{v}.ron`", f"{1e3 * float(h):g} mm"]
         s = load(runs, cid)
-        if s is None:
-            missing.append(cid)
-            rows.append(head + [NOT_RUN] + [""] * 8)
-            continue
-        head[1] += f" ({s['body_nodes']['bar']:,} bar nodes)"
-        failed = status_cell(s)
-        if failed:
-            rows.append(head + [failed] + [""] * 7 + [provenance(s)])
+        missing += [cid] if s is None else []
+        if s is not None:
+            head[1] += f" ({s['body_nodes']['bar']:,} bar nodes)"
+        unfinished = unfinished_row(head, s, 9)
+        if unfinished:
+            rows.append(unfinished)
             continue
         length, diameter, bottom, dl, dd = copper_measures(s, v)
         rows.append(head + [
@@ -555,14 +565,12 @@ def perforation_damage(runs):
         plate = "Johnson–Cook, no damage" if "no_damage" in cid else "Johnson–Cook with damage"
         head = [plate, "2 mm" if cid.endswith("_coarse") else "1 mm"]
         s = load(runs, cid)
-        if s is None:
-            missing.append(cid)
-            rows.append(head + [NOT_RUN] + [""] * 8)
-            continue
-        head[1] += f" ({s['body_nodes']['plate']:,} plate nodes)"
-        failed = status_cell(s)
-        if failed:
-            rows.append(head + [failed] + [""] * 7 + [provenance(s)])
+        missing += [cid] if s is None else []
+        if s is not None:
+            head[1] += f" ({s['body_nodes']['plate']:,} plate nodes)"
+        unfinished = unfinished_row(head, s, 9)
+        if unfinished:
+            rows.append(unfinished)
             continue
         p, mx = s["penetration"], s["material_maxima"]
         ref = p["cavity_expansion_residual_velocity_m_s"]
@@ -591,13 +599,10 @@ def mie_gruneisen(runs):
         for cid, eos in [(linear, "linear"), (mie, "Mie–Grüneisen")]:
             head = [f"{size}, SNNI", eos]
             s = load(runs, cid)
-            if s is None:
-                missing.append(cid)
-                rows.append(head + [NOT_RUN] + [""] * 6)
-                continue
-            failed = status_cell(s)
-            if failed:
-                rows.append(head + [failed] + [""] * 5 + [provenance(s)])
+            missing += [cid] if s is None else []
+            unfinished = unfinished_row(head, s, 7)
+            if unfinished:
+                rows.append(unfinished)
                 continue
             m = bar(s)
             keys = ["height_cm", "radius_bottom_layer_cm", "radius_max_cm"]

@@ -160,12 +160,7 @@ fn resumed_source_is_bitwise(
         let full = run(Simulation::new(&scenario), &scenario, &control);
         assert_eq!(full.summary.status, Status::Completed, "{case}");
         // The run keeps its last two checkpoints; the earlier one is about halfway.
-        let mut written: Vec<PathBuf> = std::fs::read_dir(&dir)
-            .expect("checkpoint dir")
-            .map(|e| e.expect("entry").path())
-            .filter(|p| p.extension().is_some_and(|e| e == "slrkpm"))
-            .collect();
-        written.sort();
+        let written = checkpoint_files(&dir);
         assert_eq!(written.len(), checkpoint::KEPT, "{case}: {written:?}");
         let path = &written[0];
         let saved = checkpoint::read(path).expect("the checkpoint reads back");
@@ -696,17 +691,10 @@ fn bad_checkpoints_get_one_clear_error() {
     // when asked to (not on the stopped run's schedule) and when stopped.
     let (code, _, err) = resume(Path::new(&good), &["--set", "end_time=0.2e-6"]);
     assert_eq!(code, 0, "{err}");
-    let checkpoints = std::fs::read_dir(dir.join("resumed"))
-        .unwrap()
-        .filter(|e| {
-            e.as_ref()
-                .unwrap()
-                .path()
-                .extension()
-                .is_some_and(|x| x == "slrkpm")
-        })
-        .count();
-    assert_eq!(checkpoints, 0);
+    assert_eq!(
+        checkpoint_files(&dir.join("resumed")),
+        Vec::<PathBuf>::new()
+    );
 }
 
 /// The coarse bar under VC-NSNI to 2 µs on two threads, recorded every 0.25 µs.
