@@ -37,6 +37,19 @@ cleanup() {
 }
 trap cleanup EXIT
 
+# Wait (at most two minutes) until run PID has written four rows of DIR/history.csv; fail if
+# it ends first.
+wait_for_rows() {
+    local dir=$1 pid=$2
+    for _ in $(seq 1200); do
+        [[ -f $dir/history.csv ]] && (($(wc -l <"$dir/history.csv") > 4)) && return
+        kill -0 "$pid" 2>/dev/null || { echo "the run in $dir ended before it was signalled" >&2; exit 1; }
+        sleep 0.1
+    done
+    echo "the run in $dir wrote no four rows in two minutes" >&2
+    exit 1
+}
+
 short=(scenarios/taylor_bar_coarse.ron --set end_time=3e-6 --quiet)
 
 echo "== MCAP and .rrd of a short run"
@@ -63,11 +76,7 @@ echo "== a run killed with SIGKILL: the rows and frames already written read"
 "$bin" run scenarios/taylor_bar_coarse.ron --set end_time=3e-6 --set output_interval=0.25e-6 \
     --threads 1 --quiet --out "$work/killed" >/dev/null 2>&1 &
 victim=$!
-for _ in $(seq 1200); do
-    [[ -f $work/killed/history.csv ]] && (($(wc -l <"$work/killed/history.csv") > 4)) && break
-    kill -0 "$victim" 2>/dev/null || { echo "the run ended before it was killed" >&2; exit 1; }
-    sleep 0.1
-done
+wait_for_rows "$work/killed" "$victim"
 kill -KILL "$victim"
 wait "$victim" 2>/dev/null || true
 # The PyPI reader, reading the file front to back as a stream, in file order (sorting by log
@@ -97,11 +106,7 @@ echo "== a run stopped by SIGINT: every recording closed and read by its own cli
     --threads 1 --quiet --out "$work/stopped" --rrd "$work/stopped/run.rrd" \
     --vtk "$work/stopped/vtk" >/dev/null 2>&1 &
 stopped=$!
-for _ in $(seq 1200); do
-    [[ -f $work/stopped/history.csv ]] && (($(wc -l <"$work/stopped/history.csv") > 4)) && break
-    kill -0 "$stopped" 2>/dev/null || { echo "the run ended before it was stopped" >&2; exit 1; }
-    sleep 0.1
-done
+wait_for_rows "$work/stopped" "$stopped"
 kill -INT "$stopped"
 code=0
 wait "$stopped" || code=$?
