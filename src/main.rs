@@ -144,6 +144,18 @@ fn main() -> ExitCode {
 
 fn real_main() -> anyhow::Result<ExitCode> {
     let cli = Cli::parse();
+    if let Some(launch) = ParallelLaunch::from_env() {
+        // Every process would run the whole scenario into the same output directory.
+        if launch.rank == 0 {
+            eprintln!(
+                "error: started as one of {} processes ({}={}), but this slrkpm runs in one \
+                 process: each would run the whole scenario and write the same outputs. Run it \
+                 without mpirun, or with -np 1",
+                launch.size, launch.variable, launch.size
+            );
+        }
+        return Ok(ExitCode::FAILURE);
+    }
     match cli.command {
         Command::Run {
             file,
@@ -243,6 +255,39 @@ fn real_main() -> anyhow::Result<ExitCode> {
 const RESUMABLE_FIELDS: [&str; 2] = ["end_time", "output_interval"];
 
 /// Use `threads` rayon threads, if given.
+/// This process's place among the processes an MPI launcher (`mpirun`, `mpiexec`) started
+/// together, read from the environment the launcher sets: Open MPI's
+/// `OMPI_COMM_WORLD_SIZE` / `OMPI_COMM_WORLD_RANK`, or `PMI_SIZE` / `PMI_RANK` of the PMI
+/// launchers (MPICH's Hydra, Intel MPI).
+struct ParallelLaunch {
+    /// The number of processes started together (more than one).
+    size: u64,
+    /// This process's rank among them (0 if the launcher does not say).
+    rank: u64,
+    /// The variable that gave `size`.
+    variable: &'static str,
+}
+
+impl ParallelLaunch {
+    /// The launch this process is part of, if a launcher started more than one process.
+    fn from_env() -> Option<Self> {
+        let number = |name: &str| std::env::var(name).ok()?.trim().parse::<u64>().ok();
+        [
+            ("OMPI_COMM_WORLD_SIZE", "OMPI_COMM_WORLD_RANK"),
+            ("PMI_SIZE", "PMI_RANK"),
+        ]
+        .into_iter()
+        .find_map(|(size, rank)| {
+            let n = number(size).filter(|&n| n > 1)?;
+            Some(Self {
+                size: n,
+                rank: number(rank).unwrap_or(0),
+                variable: size,
+            })
+        })
+    }
+}
+
 fn set_threads(threads: Option<usize>) -> anyhow::Result<()> {
     if let Some(n) = threads {
         rayon::ThreadPoolBuilder::new()

@@ -5,6 +5,7 @@
 mod common;
 use common::{scratch, slrkpm};
 use std::path::Path;
+use std::process::Command;
 
 use slrkpm::report::Status;
 use slrkpm::run::{run_simulation, RunError, RunOptions};
@@ -377,4 +378,42 @@ fn check_reports_frames_and_wall_time() {
             && err.contains("e6 frames, more than the bound of 100000"),
         "{err}"
     );
+}
+
+/// Started by an MPI launcher as one of several processes (the environment `mpirun` sets),
+/// slrkpm, which runs in one process, refuses: each copy would run the whole scenario into
+/// the same outputs. Rank 0 prints the one message; every rank exits non-zero.
+#[test]
+fn several_processes_under_a_launcher_are_refused() {
+    let launched = |vars: &[(&str, &str)]| {
+        let mut command = Command::new(env!("CARGO_BIN_EXE_slrkpm"));
+        command.args(["check", "scenarios/taylor_bar_coarse.ron"]);
+        for name in [
+            "OMPI_COMM_WORLD_SIZE",
+            "OMPI_COMM_WORLD_RANK",
+            "PMI_SIZE",
+            "PMI_RANK",
+        ] {
+            command.env_remove(name);
+        }
+        let out = command.envs(vars.iter().copied()).output().expect("runs");
+        (
+            out.status.code().unwrap_or(-1),
+            String::from_utf8_lossy(&out.stderr).into_owned(),
+        )
+    };
+    let (code, err) = launched(&[("OMPI_COMM_WORLD_SIZE", "2"), ("OMPI_COMM_WORLD_RANK", "0")]);
+    assert_eq!(code, 1, "{err}");
+    assert_eq!(err.matches("error:").count(), 1, "{err}");
+    assert!(
+        err.contains("one of 2 processes (OMPI_COMM_WORLD_SIZE=2)") && err.contains("-np 1"),
+        "{err}"
+    );
+    let (code, err) = launched(&[("OMPI_COMM_WORLD_SIZE", "2"), ("OMPI_COMM_WORLD_RANK", "1")]);
+    assert_eq!((code, err.as_str()), (1, ""));
+    let (code, err) = launched(&[("PMI_SIZE", "3"), ("PMI_RANK", "0")]);
+    assert_eq!(code, 1, "{err}");
+    assert!(err.contains("one of 3 processes (PMI_SIZE=3)"), "{err}");
+    let (code, err) = launched(&[("OMPI_COMM_WORLD_SIZE", "1"), ("OMPI_COMM_WORLD_RANK", "0")]);
+    assert_eq!(code, 0, "a launch of one process runs: {err}");
 }
