@@ -11,6 +11,10 @@
 //!   schemes, zero internal force at every node whose support misses the boundary.
 //! - Stabilisation: a two-spacing (checkerboard) displacement, which DNI and SNNI barely
 //!   see, carries strain energy under NSNI and MSNNI.
+//! - Newton's third law: under a non-uniform stress the internal forces of the schemes
+//!   without the VC correction sum to zero (their gradients sum to zero at every point);
+//!   the VC correction's do not (docs/decisions.md, "the VC correction does not conserve
+//!   linear momentum").
 
 use glam::{DMat3, DVec3};
 use slrkpm::integration::{nodal_strain_energies, row_stabilisation_gradients};
@@ -444,5 +448,35 @@ fn smooth_isochoric_plastic_flow_does_no_stabilisation_work() {
         );
         assert!(eps_min >= 0.15, "{eps_min}");
         assert!(ratio.abs() <= 5e-4, "{integration:?}: {ratio:e}");
+    }
+}
+
+/// Newton's third law for the internal force: `sum_I f_I = sum_L V_L sigma_L sum_I
+/// B_I(x_L)`, zero for any stress when the gradients of the partition of unity sum to zero at
+/// every point, as the RK functions' do (DNI, SNNI's cell average of them, and the
+/// stabilisation's second derivatives). After one step of a quadratic velocity field the
+/// stress varies over the jittered box; the net force of every scheme without the VC
+/// correction is at most 1e-12 of `sum_I |f_I|`. The VC schemes' corrected test gradients
+/// sum to `sum_I xi_I phi_I(x_L)` instead, and their net force is printed, not bounded.
+#[test]
+fn internal_forces_sum_to_zero_without_the_vc_correction() {
+    let a = DMat3::from_cols(
+        DVec3::new(1.0, -0.3, 0.2),
+        DVec3::new(0.5, -2.0, 0.1),
+        DVec3::new(-0.7, 0.4, 0.9),
+    ) * 10.0;
+    let c = DVec3::new(2.0, -1.0, 3.0) * 1e4;
+    for integration in ALL {
+        let mut sim = jittered_box(integration, DVec3::new(12.0, 10.0, 8.0), 0.2);
+        sim.set_velocities(|x| a * x + c * x.length_squared());
+        sim.step().expect("one step");
+        let force = sim.internal_force_vector();
+        let net: DVec3 = force.iter().copied().sum();
+        let scale: f64 = force.iter().map(|f| f.length()).sum();
+        let relative = net.length() / scale;
+        println!("{integration:?}: |sum f_I| / sum |f_I| = {relative:.2e}");
+        if !integration.variationally_consistent() {
+            assert!(relative <= 1e-12, "{integration:?}: {relative:e}");
+        }
     }
 }
