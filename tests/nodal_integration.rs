@@ -73,6 +73,15 @@ fn jittered_box(integration: IntegrationKind, size: DVec3, jitter: f64) -> Simul
     sim
 }
 
+/// A general velocity gradient (1/s) for the patch and force checks.
+fn velocity_gradient() -> DMat3 {
+    DMat3::from_cols(
+        DVec3::new(1.0, -0.3, 0.2),
+        DVec3::new(0.5, -2.0, 0.1),
+        DVec3::new(-0.7, 0.4, 0.9),
+    ) * 10.0
+}
+
 fn max_abs(m: DMat3) -> f64 {
     m.to_cols_array().iter().fold(0.0f64, |a, e| a.max(e.abs()))
 }
@@ -144,11 +153,7 @@ fn divergence_constraint_holds_for_vc_schemes_only() {
 /// to 1e-9 of `|sigma| sum_L |B_I(x_L)| V_L`; the uncorrected schemes' does not.
 #[test]
 fn linear_patch_test() {
-    let a = DMat3::from_cols(
-        DVec3::new(1.0, -0.3, 0.2),
-        DVec3::new(0.5, -2.0, 0.1),
-        DVec3::new(-0.7, 0.4, 0.9),
-    ) * 10.0;
+    let a = velocity_gradient();
     for integration in VC {
         let mut sim = jittered_box(integration, DVec3::new(14.0, 12.0, 10.0), 0.2);
         sim.set_velocities(|x| a * x);
@@ -460,11 +465,7 @@ fn smooth_isochoric_plastic_flow_does_no_stabilisation_work() {
 /// sum to `sum_I xi_I phi_I(x_L)` instead, and their net force is printed, not bounded.
 #[test]
 fn internal_forces_sum_to_zero_without_the_vc_correction() {
-    let a = DMat3::from_cols(
-        DVec3::new(1.0, -0.3, 0.2),
-        DVec3::new(0.5, -2.0, 0.1),
-        DVec3::new(-0.7, 0.4, 0.9),
-    ) * 10.0;
+    let a = velocity_gradient();
     let c = DVec3::new(2.0, -1.0, 3.0) * 1e4;
     for integration in ALL {
         let mut sim = jittered_box(integration, DVec3::new(12.0, 10.0, 8.0), 0.2);
