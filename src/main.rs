@@ -254,7 +254,6 @@ fn real_main() -> anyhow::Result<ExitCode> {
 /// what it records, not what a step computes.
 const RESUMABLE_FIELDS: [&str; 2] = ["end_time", "output_interval"];
 
-/// Use `threads` rayon threads, if given.
 /// This process's place among the processes an MPI launcher (`mpirun`, `mpiexec`) started
 /// together, read from the environment the launcher sets: Open MPI's
 /// `OMPI_COMM_WORLD_SIZE` / `OMPI_COMM_WORLD_RANK`, or `PMI_SIZE` / `PMI_RANK` of the PMI
@@ -288,6 +287,7 @@ impl ParallelLaunch {
     }
 }
 
+/// Use `threads` rayon threads, if given.
 fn set_threads(threads: Option<usize>) -> anyhow::Result<()> {
     if let Some(n) = threads {
         rayon::ThreadPoolBuilder::new()
