@@ -705,28 +705,34 @@ fn implicit_gradients_with(
         });
     };
     // Columns of M^-1 for the second derivatives (M is symmetric, so rows will do), scaled
-    // by a^-2.
+    // by a^-2, transposed: `d2[j][m]` multiplies `Q_j` in the weight of derivative `m`, and
+    // the six weights are summed in vector lanes, each over `j` in order from -0.0 as
+    // `Iterator::sum` does.
     let inv_a2 = inv_a * inv_a;
-    let d2: [[f64; T]; 6] =
-        std::array::from_fn(|m| std::array::from_fn(|j| inv[4 + m][j] * inv_a2));
-    // A function and a plain array, not a closure and `array::from_fn`, in the per-pair loop,
-    // so that it is inlined into the wider builds of the node operator.
-    #[inline(always)]
-    fn dot(b: &[f64; T], q: &[f64; T]) -> f64 {
-        b.iter().zip(q).map(|(b, q)| b * q).sum()
+    let mut d2 = [[0.0f64; LANES]; T];
+    for (j, lanes) in d2.iter_mut().enumerate() {
+        for (m, lane) in lanes.iter_mut().take(6).enumerate() {
+            *lane = inv[4 + m][j] * inv_a2;
+        }
     }
     for (k, (s, &phi)) in second.iter_mut().zip(&phi[..n]).enumerate() {
         *s = if phi == 0.0 {
             [0.0; 6]
         } else {
             let q = basis(k);
+            let mut sum = [-0.0f64; LANES];
+            for (lanes, &qj) in d2.iter().zip(&q) {
+                for (total, &b) in sum.iter_mut().zip(lanes) {
+                    *total += b * qj;
+                }
+            }
             [
-                dot(&d2[0], &q) * phi,
-                dot(&d2[1], &q) * phi,
-                dot(&d2[2], &q) * phi,
-                dot(&d2[3], &q) * phi,
-                dot(&d2[4], &q) * phi,
-                dot(&d2[5], &q) * phi,
+                sum[0] * phi,
+                sum[1] * phi,
+                sum[2] * phi,
+                sum[3] * phi,
+                sum[4] * phi,
+                sum[5] * phi,
             ]
         };
     }

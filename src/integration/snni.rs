@@ -91,41 +91,51 @@ pub fn node_gradients(
             }
         }
     }
-    for ((axis, sign), values) in FACES.into_iter().zip(face_values.chunks_exact_mut(padded)) {
-        cell.scaled_values(axis * (0.5 * s * sign), 1.0, values)?;
+    // The face points' corrections, their kernel values left in `face_values`: the product
+    // `Psi_I = phi_I c(r_I)` is formed in the loop below, where the differences need it.
+    let mut corrections = [None; 6];
+    for (((axis, sign), values), correction) in FACES
+        .into_iter()
+        .zip(face_values.chunks_exact_mut(padded))
+        .zip(&mut corrections)
+    {
+        *correction = Some(cell.correction(axis * (0.5 * s * sign), values)?);
     }
     let constant_basis = cell.constant_basis;
-    let [px0, px1, py0, py1, pz0, pz1] =
-        [0, 1, 2, 3, 4, 5].map(|f| &face_values[f * padded..][..n]);
-    // n_f A_f / V_L = ±e_axis / s. Each component is `0 + psi(+) / s - psi(-) / s`, its two
-    // faces' terms in the order of `FACES` (the other faces add nothing to it).
+    let corrections = corrections.map(|c| c.expect("a correction per face point"));
+    let faces = FaceValues {
+        kernel: [0, 1, 2, 3, 4, 5].map(|f| &face_values[f * padded..][..n]),
+        corrections,
+        separations,
+    };
     let (plus, minus) = (1.0 / s, -1.0 / s);
-    let difference = |p: f64, m: f64| (0.0 + plus * p) + minus * m;
-    for (k, g) in gradients[..n].iter_mut().enumerate() {
-        *g = DVec3::new(
-            difference(px0[k], px1[k]),
-            difference(py0[k], py1[k]),
-            difference(pz0[k], pz1[k]),
-        );
-    }
-    if let Some(second) = second {
-        let second_difference = |centre: f64, p: f64, m: f64| (centre + p / s) + m / s;
-        let edge = |e: usize| {
-            let value = |q: usize| &edge_values[(4 * e + q) * padded..][..n];
-            [value(0), value(1), value(2), value(3)]
-        };
-        let (exy, eyz, ezx) = (edge(0), edge(1), edge(2));
-        let cross = |e: &[&[f64]; 4], k: usize| ((e[0][k] + e[1][k]) + e[2][k]) + e[3][k];
-        for (k, h) in second[..n].iter_mut().enumerate() {
-            let c = centre_values[k];
-            *h = [
-                second_difference(c, px0[k], px1[k]),
-                second_difference(c, py0[k], py1[k]),
-                second_difference(c, pz0[k], pz1[k]),
-                cross(&exy, k),
-                cross(&eyz, k),
-                cross(&ezx, k),
-            ];
+    match second {
+        None => {
+            for (k, g) in gradients[..n].iter_mut().enumerate() {
+                *g = face_gradient(&faces.at(k), plus, minus);
+            }
+        }
+        Some(second) => {
+            let second_difference = |centre: f64, p: f64, m: f64| (centre + p / s) + m / s;
+            let edge = |e: usize| {
+                let value = |q: usize| &edge_values[(4 * e + q) * padded..][..n];
+                [value(0), value(1), value(2), value(3)]
+            };
+            let (exy, eyz, ezx) = (edge(0), edge(1), edge(2));
+            let cross = |e: &[&[f64]; 4], k: usize| ((e[0][k] + e[1][k]) + e[2][k]) + e[3][k];
+            for (k, (g, h)) in gradients[..n].iter_mut().zip(&mut second[..n]).enumerate() {
+                let f = faces.at(k);
+                *g = face_gradient(&f, plus, minus);
+                let c = centre_values[k];
+                *h = [
+                    second_difference(c, f[0], f[1]),
+                    second_difference(c, f[2], f[3]),
+                    second_difference(c, f[4], f[5]),
+                    cross(&exy, k),
+                    cross(&eyz, k),
+                    cross(&ezx, k),
+                ];
+            }
         }
     }
     Ok(constant_basis)
@@ -139,6 +149,38 @@ fn unit(k: usize) -> DVec3 {
         1 => DVec3::Y,
         _ => DVec3::Z,
     }
+}
+
+/// `Psi_I` at the six face points of a cell, from their kernel values and corrections.
+struct FaceValues<'a> {
+    kernel: [&'a [f64]; 6],
+    corrections: [shape::Correction; 6],
+    separations: &'a Separations,
+}
+
+impl FaceValues<'_> {
+    /// `Psi_k = phi_k c(r_k)` at the six face points, in the order of `FACES`.
+    #[inline(always)]
+    fn at(&self, k: usize) -> [f64; 6] {
+        let s = self.separations;
+        let (x, y, z) = (s.x[k], s.y[k], s.z[k]);
+        let psi = |f: usize| self.kernel[f][k] * self.corrections[f].factor(x, y, z);
+        [psi(0), psi(1), psi(2), psi(3), psi(4), psi(5)]
+    }
+}
+
+/// The smoothed gradient from the six face values `f` (in the order of `FACES`): with
+/// `n_f A_f / V_L = ±e_axis / s`, each component is `0 + psi(+) / s - psi(-) / s`, its two
+/// faces' terms in the order of `FACES` (the other faces add nothing to it); `plus = 1 / s`,
+/// `minus = -1 / s`.
+#[inline(always)]
+fn face_gradient(f: &[f64; 6], plus: f64, minus: f64) -> DVec3 {
+    let difference = |p: f64, m: f64| (0.0 + plus * p) + minus * m;
+    DVec3::new(
+        difference(f[0], f[1]),
+        difference(f[2], f[3]),
+        difference(f[4], f[5]),
+    )
 }
 
 /// The points of node `L`'s cell: the RK correction at `x_L + offset`, noting any fall-back

@@ -80,6 +80,11 @@ impl Stabilisation {
             .zip(self.points.par_iter_mut())
             .enumerate()
             .map(|(node, ((sigma_s, work), points))| {
+                let body = &bodies[p.body[node] as usize];
+                if body.rigid() {
+                    // No strain at a rigid body's node: its stress points stay stress-free.
+                    return None;
+                }
                 let row = neighbours.row(node);
                 let range = neighbours.row_range(node);
                 let ls = row_stabilisation_gradients(row, &op.second[range], velocity);
@@ -87,7 +92,7 @@ impl Stabilisation {
                 let weights =
                     stabilisation_weights(kind, volume, beta) * op.stabilisation_scale[node];
                 let reach = stabilisation_reach(kind, volume);
-                let material = &bodies[p.body[node] as usize].material;
+                let material = &body.material;
                 let old = *sigma_s;
                 let l = velocity_gradient[node];
                 *sigma_s = match stress_points::advance(material, points, l, ls, reach, dt) {

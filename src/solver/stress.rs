@@ -142,10 +142,11 @@ fn velocity_gradients(
     });
 }
 
-/// Every node's stress and material state by its material's update with its velocity
-/// gradient, its plastic work, and its volume `V *= exp(dt tr D)`; with `vc_power`, also the
-/// power of the mid-step stress against the VC correction of the test gradients at the new
-/// volume. Returns the lowest node whose material update failed, if any.
+/// Every deformable node's stress and material state by its material's update with its
+/// velocity gradient, its plastic work, and its volume `V *= exp(dt tr D)`; with
+/// `vc_power`, also the power of the mid-step stress against the VC correction of the test
+/// gradients at the new volume. Returns the lowest node whose material update failed, if
+/// any.
 fn update_node_stresses(
     p: &mut Particles,
     bodies: &[Body],
@@ -163,9 +164,14 @@ fn update_node_stresses(
                   work: &mut f64,
                   body: u32|
      -> Result<DMat3, (usize, MaterialError)> {
-        let l = velocity_gradient[node];
-        let material = &bodies[body as usize].material;
+        let body = &bodies[body as usize];
         let stress_before = *stress;
+        if body.rigid() {
+            // A rigid body's node has an empty row and no strain: its stress stays zero.
+            return Ok(stress_before);
+        }
+        let l = velocity_gradient[node];
+        let material = &body.material;
         let update = material
             .update_stress(stress, state, l, dt)
             .map_err(|e| (node, e))?;
