@@ -10,6 +10,7 @@ use std::fmt;
 use std::path::Path;
 
 use crate::geometry;
+use crate::integration::IntegrationKind;
 use crate::scenario::{self, Scenario, ScenarioError};
 use crate::solver::{estimated_memory_bytes, Simulation};
 
@@ -32,11 +33,28 @@ pub const MAX_MCAP_BYTES: f64 = 1e11;
 /// docs/recording.md.
 pub const MCAP_BYTES_PER_NODE_FRAME: f64 = 59.0 + 96.0;
 
-/// Rough wall time of one node-step on one thread (s): SNNI on the full Taylor bar with its
-/// wall costs 4.7 µs of one core per node-step over the whole run (108 ms a step on two
-/// threads for 46,091 nodes, docs/benchmarks.md); the stabilised and variationally
-/// consistent schemes cost up to about five times more.
+/// Rough wall time of one node-step of SNNI on one thread (s): SNNI on the full Taylor bar
+/// with its wall costs 4.7 µs of one core per node-step over the whole run (108 ms a step on
+/// two threads for 46,091 nodes, docs/benchmarks.md); the other schemes cost
+/// [`relative_cost`] times this.
 pub const SECONDS_PER_NODE_STEP: f64 = 5e-6;
+
+/// The cost of a node-step of scheme `kind` relative to SNNI's: SNNI's node-steps per
+/// second over the scheme's in the one-step bench of the 3,456-node Taylor bar, every
+/// scheme measured in one sitting (docs/benchmarks.md, "One step, per scheme": DNI 351 k,
+/// SNNI 307 k, NSNI 159 k, MSNNI 55 k, VC-SNNI 226 k, VC-NSNI 131 k, VC-MSNNI 50 k).
+pub fn relative_cost(kind: IntegrationKind) -> f64 {
+    let node_steps_per_second = match kind {
+        IntegrationKind::Dni => 351e3,
+        IntegrationKind::Snni => 307e3,
+        IntegrationKind::Nsni => 159e3,
+        IntegrationKind::Msnni => 55e3,
+        IntegrationKind::VcSnni => 226e3,
+        IntegrationKind::VcNsni => 131e3,
+        IntegrationKind::VcMsnni => 50e3,
+    };
+    307e3 / node_steps_per_second
+}
 
 /// Why a scenario cannot run as given.
 #[derive(Debug, thiserror::Error)]
@@ -145,6 +163,8 @@ pub struct RunSize {
     pub frames: f64,
     /// MCAP recording before zstd (bytes), [`MCAP_BYTES_PER_NODE_FRAME`] per node and frame.
     pub mcap_bytes: f64,
+    /// The integration scheme, whose [`relative_cost`] scales the wall time.
+    pub integration: IntegrationKind,
 }
 
 impl RunSize {
@@ -163,14 +183,21 @@ impl RunSize {
             steps,
             frames,
             mcap_bytes: MCAP_BYTES_PER_NODE_FRAME * nodes as f64 * frames,
+            integration: scenario.discretisation.integration,
         }
     }
 
-    /// Rough wall time (s) on `threads` threads at [`SECONDS_PER_NODE_STEP`], taking the
-    /// threads as perfectly parallel.
+    /// Rough cost of one node-step on one thread (s): [`SECONDS_PER_NODE_STEP`] times the
+    /// scheme's [`relative_cost`].
+    pub fn seconds_per_node_step(&self) -> f64 {
+        SECONDS_PER_NODE_STEP * relative_cost(self.integration)
+    }
+
+    /// Rough wall time (s) on `threads` threads at [`Self::seconds_per_node_step`], taking
+    /// the threads as perfectly parallel.
     pub fn wall_seconds(&self, threads: usize) -> f64 {
         // The cost first: the product of a huge step count and the nodes could overflow.
-        self.steps * SECONDS_PER_NODE_STEP * self.nodes as f64 / threads.max(1) as f64
+        self.steps * self.seconds_per_node_step() * self.nodes as f64 / threads.max(1) as f64
     }
 
     /// The first bound this run exceeds, as a [`CheckError::TooLarge`] for `file`; the MCAP
@@ -332,11 +359,12 @@ impl fmt::Display for CheckReport {
         )?;
         write!(
             f,
-            "  estimated wall time: {} on {} threads (rough: {:.0} us per node-step on one \
-             thread, SNNI; other schemes up to 5 times more)",
+            "  estimated wall time: {} on {} threads (rough: {:.1} us per node-step on one \
+             thread, {:?})",
             duration(s.wall_seconds(self.threads)),
             self.threads,
-            1e6 * SECONDS_PER_NODE_STEP
+            1e6 * s.seconds_per_node_step(),
+            s.integration
         )?;
         if let Some(e) = &self.exceeded {
             write!(f, "\n  over a bound (forced): {e}")?;
@@ -413,6 +441,7 @@ mod tests {
             steps: 5e4,
             frames: 5e4,
             mcap_bytes: 1.2e11,
+            integration: IntegrationKind::Snni,
         };
         let refused = size.exceeded("f.ron", true).expect("over the MCAP bound");
         let msg = refused.to_string();

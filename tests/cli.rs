@@ -347,6 +347,28 @@ fn absurd_end_time_is_refused_unless_forced() {
     assert!((years / expected - 1.0).abs() < 0.05, "{stdout}");
 }
 
+/// The wall-time estimate is for the scheme the scenario runs: MSNNI's node-step costs what
+/// the one-step bench measured against SNNI's (docs/benchmarks.md), and the estimate says
+/// which scheme it is for.
+#[test]
+fn check_estimates_the_wall_time_of_the_scheme() {
+    let per_node_step = |scheme: &str| {
+        let set = format!("discretisation.integration={scheme}");
+        let (code, stdout, err) =
+            slrkpm(&["check", "scenarios/taylor_bar_coarse.ron", "--set", &set]);
+        assert_eq!(code, 0, "{err}");
+        assert!(
+            stdout.contains(&format!("one thread, {scheme})")),
+            "{stdout}"
+        );
+        number_after(&stdout, "estimated wall time", "rough: ")
+    };
+    let (snni, msnni) = (per_node_step("Snni"), per_node_step("Msnni"));
+    assert!((snni - 5.0).abs() < 0.05, "{snni}");
+    // 307 k against 55 k node-steps per second.
+    assert!((msnni / snni - 307.0 / 55.0).abs() < 0.01, "{msnni} {snni}");
+}
+
 /// A normal scenario's counts print as integers, with a wall time from the stated cost, and
 /// an output interval that records far more frames than anyone plots is refused naming it.
 #[test]
