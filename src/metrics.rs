@@ -52,10 +52,12 @@ pub struct CylinderMetrics {
 /// Metrics of body `body` if its shape is a cylinder (axis along +z). The impact face is
 /// the layer of nodes within half a lattice step of the lowest node.
 ///
-/// On a plane of symmetry `z = floor` (normal `+z`) the bar is the upper half of a
-/// symmetric one: the face and the height are measured from the plane, as if the lowest
-/// node sat half a step above it (nodes that move with their velocity coefficients can
-/// cross the plane; their images then cross it the other way).
+/// A cylinder that stood on a plane of symmetry `z = floor` (normal `+z`; its lowest node
+/// within a lattice step of the plane in the reference configuration) is the upper half of a
+/// symmetric one: its face and height are measured from the plane, as if the lowest node
+/// sat half a step above it (nodes that move with their velocity coefficients can cross the
+/// plane; their images then cross it the other way). A cylinder away from the plane is
+/// measured from its own lowest node.
 pub fn cylinder_metrics(
     particles: &Particles,
     body: &Body,
@@ -71,7 +73,11 @@ pub fn cylinder_metrics(
             (lo.min(p.z), hi.max(p.z))
         });
     let s = body.lattice_steps;
-    let z_min = floor.map_or(z_min, |f| f + 0.5 * s.z);
+    let reference = &particles.reference_position[body.nodes.clone()];
+    let z_ref = reference.iter().map(|p| p.z).fold(f64::INFINITY, f64::min);
+    let z_min = floor
+        .filter(|&f| z_ref - f < s.z)
+        .map_or(z_min, |f| f + 0.5 * s.z);
     let (lo, hi) = x
         .iter()
         .filter(|p| p.z <= z_min + 0.5 * s.z)
@@ -86,7 +92,6 @@ pub fn cylinder_metrics(
         .fold(0.0, f64::max)
         + 0.25 * (s.x + s.y);
     let radius_centres = 0.25 * (extent.x + extent.y);
-    let reference = &particles.reference_position[body.nodes.clone()];
     let face = bottom_layer(reference, s);
     let face_roughness = face_roughness(x, &face, s);
     let rim: Vec<usize> = face
@@ -100,7 +105,6 @@ pub fn cylinder_metrics(
         .sum::<f64>()
         / rim.len() as f64
         + 0.25 * (s.x + s.y);
-    let z_ref = reference.iter().map(|p| p.z).fold(f64::INFINITY, f64::min);
     let (lo_b, hi_b) = x
         .iter()
         .zip(reference)
@@ -287,6 +291,43 @@ impl CavityExpansion {
 mod tests {
     use super::*;
 
+    /// The coarse Taylor bar's simulation at its initial state, and its body.
+    fn coarse_bar() -> (crate::solver::Simulation, Body) {
+        let scenario =
+            crate::scenario::load(std::path::Path::new("scenarios/taylor_bar_coarse.ron"), &[])
+                .unwrap();
+        let sim = crate::solver::Simulation::new(&scenario);
+        let bar = sim.bodies[0].clone();
+        (sim, bar)
+    }
+
+    /// A plane of symmetry is the floor only of a cylinder that stood on it: the coarse bar
+    /// (lowest nodes half a step above `z = 0`) pushed 0.3 mm down measures its height from
+    /// `z = 0`, plus half a step; the same bar lifted 5 mm above the plane measures it from
+    /// its own lowest node, as without a plane.
+    #[test]
+    fn symmetry_floor_is_the_floor_of_a_cylinder_on_it() {
+        let (mut sim, bar) = coarse_bar();
+        let free = cylinder_metrics(&sim.particles, &bar, None).unwrap();
+        let on_plane = cylinder_metrics(&sim.particles, &bar, Some(0.0)).unwrap();
+        assert!(
+            (on_plane.height - free.height).abs() < 1e-12,
+            "{on_plane:?}"
+        );
+        let p = &mut sim.particles;
+        for x in &mut p.position {
+            x.z -= 3e-4;
+        }
+        let pressed = cylinder_metrics(p, &bar, Some(0.0)).unwrap();
+        assert!((pressed.height - (free.height - 3e-4)).abs() < 1e-12);
+        for (x, r) in p.position.iter_mut().zip(&mut p.reference_position) {
+            x.z += 5.3e-3;
+            r.z += 5e-3;
+        }
+        let lifted = cylinder_metrics(p, &bar, Some(0.0)).unwrap();
+        assert!((lifted.height - free.height).abs() < 1e-12, "{lifted:?}");
+    }
+
     /// The coarse Taylor bar's initial state: the rim radius is the mean over the rim nodes
     /// of the lattice (cut to a circle of radius 3.91 mm) plus half a step, so it lies
     /// within half a step below the cylinder's radius; turning the bar about its axis leaves
@@ -294,11 +335,7 @@ mod tests {
     /// stretch scales its centre part.
     #[test]
     fn rim_radius_is_the_mean_around_the_rim() {
-        let scenario =
-            crate::scenario::load(std::path::Path::new("scenarios/taylor_bar_coarse.ron"), &[])
-                .unwrap();
-        let mut sim = crate::solver::Simulation::new(&scenario);
-        let bar = sim.bodies[0].clone();
+        let (mut sim, bar) = coarse_bar();
         let half_step = 0.25 * (bar.lattice_steps.x + bar.lattice_steps.y);
         let at_rest = cylinder_metrics(&sim.particles, &bar, None).unwrap();
         assert!(

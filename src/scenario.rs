@@ -442,7 +442,8 @@ impl Scenario {
                     match same_axis.as_slice() {
                         [] => {}
                         [&(_, other, other_offset, other_side)] => {
-                            // The body lies between the two planes: each normal points at the other.
+                            // The body lies between the two planes: each normal points at
+                            // the other.
                             let gap = side * (other_offset - point[axis]);
                             let widest = self.bodies.iter().map(|b| b.spacing).fold(0.0, f64::max);
                             let layer = 2.0 * (self.discretisation.support + 0.5) * widest;

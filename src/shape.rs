@@ -220,7 +220,7 @@ impl Separations {
 /// The RK correction at one evaluation point: `Psi_k = phi_k (constant + linear . r_k)` with
 /// `phi_k` the kernel value and `r_k` the separation of node `k` from the reference point
 /// (`b = M^-1 H(0)` of the module docs, with the offset and the basis scaling folded in).
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct Correction {
     /// Constant part.
     pub constant: f64,

@@ -93,16 +93,15 @@ pub fn node_gradients(
     }
     // The face points' corrections, their kernel values left in `face_values`: the product
     // `Psi_I = phi_I c(r_I)` is formed in the loop below, where the differences need it.
-    let mut corrections = [None; 6];
+    let mut corrections = [shape::Correction::default(); 6];
     for (((axis, sign), values), correction) in FACES
         .into_iter()
         .zip(face_values.chunks_exact_mut(padded))
         .zip(&mut corrections)
     {
-        *correction = Some(cell.correction(axis * (0.5 * s * sign), values)?);
+        *correction = cell.correction(axis * (0.5 * s * sign), values)?;
     }
     let constant_basis = cell.constant_basis;
-    let corrections = corrections.map(|c| c.expect("a correction per face point"));
     let faces = FaceValues {
         kernel: [0, 1, 2, 3, 4, 5].map(|f| &face_values[f * padded..][..n]),
         corrections,

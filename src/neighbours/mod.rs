@@ -302,10 +302,10 @@ impl VerletSearch {
     /// Write into `out` the exact lists of the first `rows` of `points` for `groups` (the
     /// ghosts after them are found in rows but get none), searching candidates again with
     /// the cell list only when `stale` (the caller's [`Self::stale`] of these points, asked
-    /// once: the caller may need it first to choose its ghosts). Row `i` holds the nodes closer than
-    /// `row_radius(i)`, capped at its group's radius (with `row_radius` equal to the group
-    /// radius these are the rows of [`NeighbourList::build`], up to order). The ghosts
-    /// must be the same as at the last search unless the candidates are stale.
+    /// once: the caller may need it first to choose its ghosts). Row `i` holds the nodes
+    /// closer than `row_radius(i)`, capped at its group's radius (with `row_radius` equal to
+    /// the group radius these are the rows of [`NeighbourList::build`], up to order). The
+    /// ghosts must be the same as at the last search unless the candidates are stale.
     pub fn update(
         &mut self,
         points: &[DVec3],
