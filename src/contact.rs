@@ -500,31 +500,48 @@ impl KernelContact {
                 for &i in rows {
                     let i = i as usize;
                     let a = particles.body[i] as usize;
-                    // A candidate with no partner closer than the pair radius is not in
-                    // contact: its level-set sums would be computed for nothing.
-                    let in_contact = candidates.rows.row(i).iter().any(|&j| {
-                        let b = particles.body[j as usize] as usize;
-                        interacts(a, b)
-                            && (x[i] - x[j as usize]).length() < this.pair(a, b).0.radius
-                    });
-                    if !in_contact {
-                        continue;
-                    }
-                    let own = &bodies[a].kernel;
-                    let own_norm = this.pair(a, a).1;
-                    let mut overlap = 0.0;
-                    let (mut overlap_gradient, mut overlap_free) = (DVec3::ZERO, 0.0);
-                    let (mut w_sum, mut w_own) = (0.0, 0.0);
-                    let (mut g_sum, mut g_own) = (DVec3::ZERO, DVec3::ZERO);
+                    // The contact row: the partners closer than the pair radius. A candidate
+                    // without one is not in contact.
                     let mut row = Vec::new();
                     let mut nearest = (f64::INFINITY, DVec3::ZERO, a);
                     let mut partners = DVec3::ZERO;
                     for &j in candidates.rows.row(i) {
                         let j = j as usize;
                         let b = particles.body[j] as usize;
+                        if !interacts(a, b) {
+                            continue;
+                        }
                         let r = x[i] - x[j];
                         let d = r.length();
-                        if d < own.radius {
+                        if d < this.pair(a, b).0.radius {
+                            row.push(j as u32);
+                            partners += x[j];
+                            if d < nearest.0 {
+                                nearest = (d, -r, b);
+                            }
+                        }
+                    }
+                    if row.is_empty() {
+                        continue;
+                    }
+                    // The level-set sums give the normal only between two deformable
+                    // bodies; against a rigid one its shape does, and only the overlap,
+                    // summed over the other bodies' nodes, is needed.
+                    let level_set = poses[a].is_none() && poses[nearest.2].is_none();
+                    let own = &bodies[a].kernel;
+                    let own_norm = this.pair(a, a).1;
+                    let mut overlap = 0.0;
+                    let (mut overlap_gradient, mut overlap_free) = (DVec3::ZERO, 0.0);
+                    let (mut w_sum, mut w_own) = (0.0, 0.0);
+                    let (mut g_sum, mut g_own) = (DVec3::ZERO, DVec3::ZERO);
+                    for &j in candidates.rows.row(i) {
+                        let j = j as usize;
+                        let b = particles.body[j] as usize;
+                        if b == a && !level_set {
+                            continue;
+                        }
+                        let r = x[i] - x[j];
+                        if r.length() < own.radius {
                             let (w, g) = own.value_and_gradient(r);
                             w_sum += w;
                             g_sum += g;
@@ -541,16 +558,6 @@ impl KernelContact {
                                 }
                             }
                         }
-                        if interacts(a, b) && d < this.pair(a, b).0.radius {
-                            row.push(j as u32);
-                            partners += x[j];
-                            if d < nearest.0 {
-                                nearest = (d, -r, b);
-                            }
-                        }
-                    }
-                    if row.is_empty() {
-                        continue;
                     }
                     let normal = if let Some(pose) = poses[a] {
                         let centre = partners / row.len() as f64;
