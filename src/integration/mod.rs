@@ -191,10 +191,6 @@ pub fn row_stabilisation_gradients(
 pub struct GradientOperator {
     /// Trial gradients `grad^Psi_I(x_L)`: they give the velocity gradient.
     pub trial: Vec<DVec3>,
-    /// Per node, the velocity gradient of the trial gradients at the velocities of the
-    /// build, `L_L = sum_I v_I (x) grad^Psi_I(x_L)` ([`row_gradient`]), formed while the
-    /// node's row is in cache.
-    pub velocity_gradient: Vec<DMat3>,
     /// Corrected test gradients `grad^Psi_I(x_L) + xi_I phi_I(x_L)` ([`vc`]); empty unless
     /// the scheme is variationally consistent.
     pub test: Vec<DVec3>,
@@ -253,20 +249,18 @@ impl GradientOperator {
         bodies: &[Body],
         neighbours: &NeighbourList,
         facets: &BoundaryFacets,
-        velocities: &[DVec3],
     ) -> Result<(), ShapeFailure> {
         self.constant_basis_nodes = node_operators(
             kind,
             beta,
             unresolved,
             particles,
-            (positions, velocities),
+            positions,
             bodies,
             neighbours,
             &mut self.trial,
             &mut self.second,
             &mut self.stiffening,
-            &mut self.velocity_gradient,
         )?;
         if kind.stabilised() {
             self.stabilisation_scale.clear();
@@ -453,24 +447,22 @@ fn node_operator_for_this_cpu() -> NodeOperator {
     })
 }
 
-/// The uncorrected trial gradients of every node and, formed while its row is in cache, its
-/// velocity gradient at `velocities` and, for the stabilised schemes, its stabilisation
-/// operators and [`node_stiffening`] (MSNNI factor `beta`); returns the number of nodes with
-/// a point on the constant basis. `positions` and `velocities` are the particles' and any
-/// ghosts' after them.
+/// The uncorrected trial gradients (and, for the stabilised schemes, the stabilisation
+/// operators and each node's [`node_stiffening`], formed while its row is in cache) of every
+/// node (MSNNI factor `beta`); returns the number of nodes with a point on the constant
+/// basis.
 #[allow(clippy::too_many_arguments)]
 fn node_operators(
     kind: IntegrationKind,
     beta: f64,
     unresolved: UnresolvedBasis,
     particles: &Particles,
-    (positions, velocities): (&[DVec3], &[DVec3]),
+    positions: &[DVec3],
     bodies: &[Body],
     neighbours: &NeighbourList,
     gradients: &mut Vec<DVec3>,
     second: &mut Vec<Hessian>,
     stiffening: &mut Vec<f64>,
-    velocity_gradient: &mut Vec<DMat3>,
 ) -> Result<usize, ShapeFailure> {
     // Every node operator writes the whole of its rows, so the arrays are resized, not
     // cleared (zeroing them every step would be wasted work).
@@ -483,19 +475,16 @@ fn node_operators(
     // One slot per node; the uncapped stiffening of a stabilised scheme's node, else 1.
     stiffening.clear();
     stiffening.resize(particles.len(), 1.0);
-    velocity_gradient.resize(particles.len(), DMat3::ZERO);
     let node_operator = node_operator_for_this_cpu();
     let build = |(scratch, separations): &mut (Vec<f64>, Separations),
                  node: usize,
                  row_gradients: &mut [DVec3],
                  row_second: Option<&mut [Hessian]>,
-                 stiffening: &mut f64,
-                 l: &mut DMat3| {
+                 stiffening: &mut f64| {
         let body = &bodies[particles.body[node] as usize];
         let row = neighbours.row(node);
         if row.is_empty() {
             // A rigid body's node: no approximation of its own.
-            *l = DMat3::ZERO;
             return Ok(0);
         }
         let operands = NodeOperands {
@@ -523,7 +512,6 @@ fn node_operators(
             let weights = stabilisation_weights(kind, operands.volume, beta);
             *stiffening = node_stiffening(row_gradients, row_second, weights / operands.volume);
         }
-        *l = row_gradient(row, row_gradients, velocities);
         result
             .map(usize::from)
             .map_err(|cause| ShapeFailure { node, cause })
@@ -534,19 +522,17 @@ fn node_operators(
         rows.into_par_iter()
             .zip(split_rows_mut(second, &neighbours.offsets))
             .zip(stiffening.par_iter_mut())
-            .zip(velocity_gradient.par_iter_mut())
             .enumerate()
-            .map_init(scratch, |buffers, (node, (((g, h), f), l))| {
-                build(buffers, node, g, Some(h), f, l)
+            .map_init(scratch, |buffers, (node, ((g, h), f))| {
+                build(buffers, node, g, Some(h), f)
             })
             .try_reduce(|| 0, |a, b| Ok(a + b))
     } else {
         rows.into_par_iter()
             .zip(stiffening.par_iter_mut())
-            .zip(velocity_gradient.par_iter_mut())
             .enumerate()
-            .map_init(scratch, |buffers, (node, ((g, f), l))| {
-                build(buffers, node, g, None, f, l)
+            .map_init(scratch, |buffers, (node, (g, f))| {
+                build(buffers, node, g, None, f)
             })
             .try_reduce(|| 0, |a, b| Ok(a + b))
     }

@@ -9,8 +9,8 @@ use crate::shape::UnresolvedBasis;
 impl Simulation {
     /// [`Stage::ShapeFunctions`](super::Stage::ShapeFunctions): semi-Lagrangian RK shape
     /// functions at the evaluation points of the nodal integration, reduced to the gradient
-    /// operator aligned with the neighbour rows, and the nodes' velocity gradients from it;
-    /// `unresolved` says what to do where the neighbours do not resolve the linear basis.
+    /// operator aligned with the neighbour rows; `unresolved` says what to do where the
+    /// neighbours do not resolve the linear basis.
     pub fn build_shape_functions(&mut self, unresolved: UnresolvedBasis) -> Result<(), StepError> {
         self.operator
             .build(
@@ -22,7 +22,6 @@ impl Simulation {
                 &self.bodies,
                 &self.neighbours,
                 &self.facets,
-                self.halo.velocities(&self.particles.velocity),
             )
             .map_err(|ShapeFailure { node, cause }| {
                 let (body, particle) = self.locate(node);

@@ -1,10 +1,8 @@
-//! [`super::Stage::Stress`]: from the velocity gradient at every node,
-//! `L_L = sum_I v_I (x) grad^Psi_I(x_L)` with the trial gradients of the nodal integration
-//! (formed by the shape-function stage while each row is in cache,
-//! [`GradientOperator::velocity_gradient`]), the material's objective stress update and
-//! return map ([`crate::material`]), the plastic work, the volume update
-//! `V_L *= exp(dt tr D)` (docs/method.md, "One time step", stage 4) and the stabilisation's
-//! stress points ([`super::stabilisation`]).
+//! [`super::Stage::Stress`]: the velocity gradient at every node,
+//! `L_L = sum_I v_I (x) grad^Psi_I(x_L)` with the trial gradients of the nodal integration,
+//! the material's objective stress update and return map ([`crate::material`]), the plastic
+//! work, the volume update `V_L *= exp(dt tr D)` (docs/method.md, "One time step", stage 4)
+//! and the stabilisation's stress points ([`super::stabilisation`]).
 //!
 //! The VC boundary points' area vectors advance with the nodes' velocity gradients, and the
 //! work done against the VC correction of the test gradients is booked
@@ -12,7 +10,7 @@
 //! its viscous pressure `q`, and the work `V q (-tr D) dt` is booked
 //! ([`super::Energies::viscous`]).
 
-use glam::DMat3;
+use glam::{DMat3, DVec3};
 use rayon::prelude::*;
 
 use super::force::viscous_pressure;
@@ -28,6 +26,8 @@ use crate::scatter::sums;
 /// resized, not reallocated, from step to step.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct NodeRates {
+    /// The velocity gradient `L_L` of the last stress update (1/s).
+    pub velocity_gradient: Vec<DMat3>,
     /// `tr D` of each node in the last stress update (1/s), for the bulk viscosity; empty
     /// when it is off.
     pub volumetric: Vec<f64>,
@@ -44,8 +44,14 @@ impl Simulation {
         let kind = self.discretisation.integration;
         let n = self.particles.len();
         let rates = &mut self.rates;
+        rates.velocity_gradient.resize(n, DMat3::ZERO);
         let velocity = self.halo.velocities(&self.particles.velocity);
-        let velocity_gradient = &self.operator.velocity_gradient;
+        velocity_gradients(
+            velocity,
+            &self.neighbours,
+            &self.operator,
+            &mut rates.velocity_gradient,
+        );
         // The stress points use the reach and weights of the volume at the start of the step.
         let failed_point = self.stabilisation.advance(
             kind,
@@ -55,7 +61,7 @@ impl Simulation {
             &self.bodies,
             &self.neighbours,
             &self.operator,
-            velocity_gradient,
+            &rates.velocity_gradient,
             dt,
         );
         let vc = kind.variationally_consistent();
@@ -65,7 +71,7 @@ impl Simulation {
             &self.bodies,
             &self.neighbours,
             &self.operator,
-            velocity_gradient,
+            &rates.velocity_gradient,
             vc.then_some(&mut rates.vc_power[..]),
             dt,
         );
@@ -85,7 +91,7 @@ impl Simulation {
             rates
                 .volumetric
                 .par_iter_mut()
-                .zip(velocity_gradient.par_iter())
+                .zip(rates.velocity_gradient.par_iter())
                 .for_each(|(rate, l)| *rate = trace(l));
             let (p, rate, bodies) = (&self.particles, &rates.volumetric, &self.bodies);
             let [power] =
@@ -97,7 +103,7 @@ impl Simulation {
             self.ledger.viscous -= dt * power;
         }
         if vc {
-            self.facets.advance(velocity_gradient, dt);
+            self.facets.advance(&rates.velocity_gradient, dt);
             let power = &rates.vc_power;
             self.ledger.vc_correction += dt * sums(power.len(), |i| [power[i]])[0];
         }
@@ -117,6 +123,23 @@ pub(super) fn earliest(a: NodeFailure, b: NodeFailure) -> NodeFailure {
         (Some(x), Some(y)) => Some(if x.0 <= y.0 { x } else { y }),
         (x, y) => x.or(y),
     }
+}
+
+/// `L_L = sum_I v_I (x) grad^Psi_I(x_L)` at every node, with the trial gradients; `velocity`
+/// holds every node the rows index (the particles' own, then any ghosts').
+fn velocity_gradients(
+    velocity: &[DVec3],
+    neighbours: &NeighbourList,
+    op: &GradientOperator,
+    out: &mut [DMat3],
+) {
+    out.par_iter_mut().enumerate().for_each(|(node, l)| {
+        *l = row_gradient(
+            neighbours.row(node),
+            &op.trial[neighbours.row_range(node)],
+            velocity,
+        );
+    });
 }
 
 /// Every deformable node's stress and material state by its material's update with its
