@@ -15,7 +15,7 @@ use crate::scenario::{self, Scenario, ScenarioError};
 use crate::solver::{estimated_memory_bytes, Simulation};
 
 /// Largest number of time steps a run may take without `--force`. At the measured cost of
-/// [`SECONDS_PER_NODE_STEP`], 1e8 steps of even a 1,000-node body are about 6 days on one
+/// [`SECONDS_PER_NODE_STEP`], 1e8 steps of even a 1,000-node body are about 4 days on one
 /// thread; more is almost always a mistyped `end_time` (or a `cfl` or spacing far off).
 pub const MAX_STEPS: f64 = 1e8;
 
@@ -34,10 +34,10 @@ pub const MAX_MCAP_BYTES: f64 = 1e11;
 pub const MCAP_BYTES_PER_NODE_FRAME: f64 = 59.0 + 96.0;
 
 /// Rough wall time of one node-step of SNNI on one thread (s): SNNI on the full Taylor bar
-/// with its wall costs 4.7 µs of one core per node-step over the whole run (108 ms a step on
-/// two threads for 46,091 nodes, docs/benchmarks.md); the other schemes cost
-/// [`relative_cost`] times this.
-pub const SECONDS_PER_NODE_STEP: f64 = 5e-6;
+/// with its wall costs 3.1 µs of one core per node-step over the whole run (71.6 ms a step
+/// on two threads for 46,091 nodes, commit 79f7494, docs/benchmarks.md); the other schemes
+/// cost [`relative_cost`] times this.
+pub const SECONDS_PER_NODE_STEP: f64 = 3.1e-6;
 
 /// The cost of a node-step of scheme `kind` relative to SNNI's: SNNI's node-steps per
 /// second over the scheme's in the one-step bench of the 3,456-node Taylor bar, every

@@ -364,7 +364,10 @@ fn check_estimates_the_wall_time_of_the_scheme() {
         number_after(&stdout, "estimated wall time", "rough: ")
     };
     let (snni, msnni) = (per_node_step("Snni"), per_node_step("Msnni"));
-    assert!((snni - 5.0).abs() < 0.05, "{snni}");
+    assert!(
+        (snni - 1e6 * slrkpm::check::SECONDS_PER_NODE_STEP).abs() < 0.05,
+        "{snni}"
+    );
     // 307 k against 55 k node-steps per second.
     assert!((msnni / snni - 307.0 / 55.0).abs() < 0.01, "{msnni} {snni}");
 }
