@@ -44,7 +44,7 @@ pub const SECONDS_PER_NODE_STEP: f64 = 3.1e-6;
 /// scheme measured in one sitting (docs/benchmarks.md, "One step, per scheme": DNI 351 k,
 /// SNNI 307 k, NSNI 159 k, MSNNI 55 k, VC-SNNI 226 k, VC-NSNI 131 k, VC-MSNNI 50 k).
 pub fn relative_cost(kind: IntegrationKind) -> f64 {
-    let node_steps_per_second = match kind {
+    let node_steps_per_second = |kind| match kind {
         IntegrationKind::Dni => 351e3,
         IntegrationKind::Snni => 307e3,
         IntegrationKind::Nsni => 159e3,
@@ -53,7 +53,7 @@ pub fn relative_cost(kind: IntegrationKind) -> f64 {
         IntegrationKind::VcNsni => 131e3,
         IntegrationKind::VcMsnni => 50e3,
     };
-    307e3 / node_steps_per_second
+    node_steps_per_second(IntegrationKind::Snni) / node_steps_per_second(kind)
 }
 
 /// Why a scenario cannot run as given.
