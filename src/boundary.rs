@@ -63,10 +63,16 @@ impl Boundary {
     /// step is `J . v^n` with the full-step velocity `v^n = (v^{n-1/2} + v_after) / 2`
     /// (the same velocity the kinetic energy uses), so a node held at rest costs nothing and
     /// a node stopped from `v` costs `m v^2 / 2`. Minus that work is what is absorbed,
-    /// summed in a fixed order ([`sums`]).
+    /// summed in a fixed order ([`sums`]) over the nodes `counted` (a rank's owned nodes).
     ///
     /// A [`Boundary::SymmetryPlane`] constrains nothing: its images hold the body.
-    pub fn constrain(&self, p: &mut Particles, bodies: &[Body], dt: f64) -> f64 {
+    pub fn constrain(
+        &self,
+        p: &mut Particles,
+        bodies: &[Body],
+        dt: f64,
+        counted: &(dyn Fn(usize) -> bool + Sync),
+    ) -> f64 {
         let Boundary::RigidPlane { point, normal } = *self else {
             return 0.0;
         };
@@ -95,6 +101,6 @@ impl Boundary {
                 }
             })
             .collect();
-        sums(work.len(), |i| [work[i]])[0]
+        sums(work.len(), |i| [if counted(i) { work[i] } else { 0.0 }])[0]
     }
 }

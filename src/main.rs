@@ -6,7 +6,7 @@ use std::process::ExitCode;
 use anyhow::Context;
 use clap::{Parser, Subcommand};
 
-use std::sync::atomic::{AtomicBool, AtomicUsize};
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::Arc;
 
 use signal_hook::consts::{SIGINT, SIGTERM};
@@ -19,7 +19,7 @@ use slrkpm::record::{self, ColorBy, RecordOptions, DEFAULT_RERUN_URL};
 use slrkpm::report::{signal_name, Summary, COMMIT, VERSION};
 use slrkpm::run::{run_controlled, summary_before_start, CheckpointPolicy, Resume, RunControl};
 use slrkpm::scenario;
-use slrkpm::solver::Simulation;
+use slrkpm::solver::{Comm, Simulation};
 
 /// Explicit semi-Lagrangian RKPM for impact and penetration of solids.
 #[derive(Parser, Debug)]
@@ -132,30 +132,115 @@ struct Outputs {
     force: bool,
 }
 
+/// This process's rank (0 in a single process): only rank 0 prints.
+static RANK: AtomicUsize = AtomicUsize::new(0);
+
 fn main() -> ExitCode {
-    match real_main() {
+    let cli = Cli::parse();
+    let ranks = match Ranks::start() {
+        Ok(ranks) => ranks,
+        Err(e) => {
+            if RANK.load(Ordering::Relaxed) == 0 {
+                eprintln!("error: {e:#}");
+            }
+            return ExitCode::FAILURE;
+        }
+    };
+    match real_main(cli, &ranks) {
         Ok(code) => code,
         Err(e) => {
-            eprintln!("error: {e:#}");
+            if RANK.load(Ordering::Relaxed) == 0 {
+                eprintln!("error: {e:#}");
+            }
             ExitCode::FAILURE
         }
     }
 }
 
-fn real_main() -> anyhow::Result<ExitCode> {
-    let cli = Cli::parse();
-    if let Some(launch) = ParallelLaunch::from_env() {
-        // Every process would run the whole scenario into the same output directory.
-        if launch.rank == 0 {
-            eprintln!(
-                "error: started as one of {} processes ({}={}), but this slrkpm runs in one \
-                 process: each would run the whole scenario and write the same outputs. Run it \
-                 without mpirun, or with -np 1",
-                launch.size, launch.variable, launch.size
-            );
-        }
-        return Ok(ExitCode::FAILURE);
+/// The processes this one runs among: itself alone, or, built with `--features mpi` and
+/// started by `mpirun -np N` with `N > 1`, the ranks of MPI's world (docs/parallel.md).
+struct Ranks {
+    comm: Option<Arc<dyn Comm>>,
+    /// The MPI environment, finalised when dropped (at the end of `main`).
+    #[cfg(feature = "mpi")]
+    _universe: Option<mpi::environment::Universe>,
+}
+
+impl Ranks {
+    /// Start MPI if a launcher started this process among others; without the `mpi`
+    /// feature that is an error (each process would run the whole scenario into the same
+    /// outputs).
+    fn start() -> anyhow::Result<Self> {
+        let Some(launch) = ParallelLaunch::from_env() else {
+            return Ok(Ranks {
+                comm: None,
+                #[cfg(feature = "mpi")]
+                _universe: None,
+            });
+        };
+        Self::start_among(launch)
     }
+
+    #[cfg(not(feature = "mpi"))]
+    fn start_among(launch: ParallelLaunch) -> anyhow::Result<Self> {
+        RANK.store(launch.rank as usize, Ordering::Relaxed);
+        anyhow::bail!(
+            "started as one of {} processes ({}={}), but this slrkpm was built without MPI: \
+             each process would run the whole scenario and write the same outputs. Build it \
+             with `cargo build --release --features mpi` (docs/parallel.md), or run it without \
+             mpirun, or with -np 1",
+            launch.size,
+            launch.variable,
+            launch.size
+        )
+    }
+
+    #[cfg(feature = "mpi")]
+    fn start_among(launch: ParallelLaunch) -> anyhow::Result<Self> {
+        use slrkpm::solver::mpi_comm::MpiComm;
+        RANK.store(launch.rank as usize, Ordering::Relaxed);
+        let universe = mpi::initialize()
+            .with_context(|| format!("cannot start MPI ({}={})", launch.variable, launch.size))?;
+        let comm = MpiComm::new(&universe);
+        RANK.store(comm.rank(), Ordering::Relaxed);
+        // A rank that panics would leave the others waiting in an exchange: end them all.
+        let report = std::panic::take_hook();
+        std::panic::set_hook(Box::new(move |info| {
+            report(info);
+            MpiComm::abort(101);
+        }));
+        Ok(Ranks {
+            comm: Some(Arc::new(comm)),
+            _universe: Some(universe),
+        })
+    }
+
+    /// Whether this process prints (rank 0, or a single process).
+    fn root(&self) -> bool {
+        self.comm.as_ref().is_none_or(|c| c.rank() == 0)
+    }
+
+    /// `sim` spread over the ranks, or itself in a single process.
+    fn distribute(&self, sim: Simulation) -> anyhow::Result<Simulation> {
+        match &self.comm {
+            Some(comm) => Ok(sim.distribute(comm.clone())?),
+            None => Ok(sim),
+        }
+    }
+
+    /// Refuse `command` on more than one rank.
+    fn alone(&self, command: &str) -> anyhow::Result<()> {
+        match &self.comm {
+            Some(comm) => anyhow::bail!(
+                "`slrkpm {command}` runs in one process, not on {} ranks: run it without mpirun",
+                comm.size()
+            ),
+            None => Ok(()),
+        }
+    }
+}
+
+fn real_main(cli: Cli, ranks: &Ranks) -> anyhow::Result<ExitCode> {
     match cli.command {
         Command::Run {
             file,
@@ -166,7 +251,8 @@ fn real_main() -> anyhow::Result<ExitCode> {
             let text = scenario::read_text(&file)?;
             let label = file.display().to_string();
             let scenario = scenario::parse_str(&text, &label, &overrides)?;
-            let sim = prepare(&label, &scenario, outputs.force, !outputs.no_mcap)?;
+            let sim =
+                ranks.distribute(prepare(&label, &scenario, outputs.force, !outputs.no_mcap)?)?;
             let out = outputs
                 .out
                 .clone()
@@ -176,7 +262,7 @@ fn real_main() -> anyhow::Result<ExitCode> {
                 text,
                 overrides,
             };
-            execute(sim, &scenario, source, &out, &outputs, None)
+            execute(sim, &scenario, source, &out, &outputs, None, ranks.root())
         }
         Command::Resume {
             checkpoint: path,
@@ -214,6 +300,7 @@ fn real_main() -> anyhow::Result<ExitCode> {
             let step = saved.state.step;
             sim.restore(saved.state)
                 .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+            let sim = ranks.distribute(sim)?;
             let out = outputs.out.clone().unwrap_or_else(|| {
                 path.parent()
                     .unwrap_or(Path::new("."))
@@ -223,9 +310,18 @@ fn real_main() -> anyhow::Result<ExitCode> {
                 checkpoint: path,
                 progress: saved.progress,
             };
-            execute(sim, &scenario, source, &out, &outputs, Some(resume))
+            execute(
+                sim,
+                &scenario,
+                source,
+                &out,
+                &outputs,
+                Some(resume),
+                ranks.root(),
+            )
         }
         Command::Plot { dir, mcap } => {
+            ranks.alone("plot")?;
             let mcap = mcap.unwrap_or_else(|| dir.join("particles.mcap"));
             let mcap = mcap.exists().then_some(mcap);
             if mcap.is_none() {
@@ -244,6 +340,7 @@ fn real_main() -> anyhow::Result<ExitCode> {
             overrides,
             force,
         } => {
+            ranks.alone("check")?;
             println!("{}", check::check(&file, &overrides, force)?);
             Ok(ExitCode::SUCCESS)
         }
@@ -315,7 +412,8 @@ fn stop_on_signals() -> anyhow::Result<Arc<AtomicUsize>> {
 }
 
 /// Run (or resume) `sim` of `scenario` into `out` with `outputs`' recorders and checkpoints,
-/// stopping on SIGINT or SIGTERM, and print the results.
+/// stopping on SIGINT or SIGTERM, and print the results. Spread over ranks, only rank 0
+/// (`root`) writes and prints.
 fn execute(
     sim: Simulation,
     scenario: &scenario::Scenario,
@@ -323,6 +421,7 @@ fn execute(
     out: &Path,
     outputs: &Outputs,
     resume: Option<Resume>,
+    root: bool,
 ) -> anyhow::Result<ExitCode> {
     for (flag, value) in [
         ("--checkpoint-every", outputs.checkpoint_every),
@@ -332,7 +431,18 @@ fn execute(
             anyhow::bail!("{flag}: must be a positive number of seconds");
         }
     }
-    prepare_output_dir(out)?;
+    let comm = sim.domain().shared_comm();
+    // Rank 0 makes the directory and opens the recorders; the others record nothing.
+    let opened = if root {
+        prepare_output_dir(out).err()
+    } else {
+        None
+    };
+    if comm.any(opened.is_some()) {
+        return Err(
+            opened.unwrap_or_else(|| anyhow::anyhow!("rank 0 cannot write {}", out.display()))
+        );
+    }
     let mcap = (!outputs.no_mcap).then(|| {
         outputs
             .mcap
@@ -350,11 +460,19 @@ fn execute(
         color_by: outputs.color_by,
         vtk: outputs.vtk.clone(),
     };
-    let mut recorders = match record::open(&options, &scenario.name, &sim.bodies) {
+    let opened = if root {
+        record::open(&options, &scenario.name, &sim.whole().bodies)
+    } else {
+        Ok(record::Recorders::new())
+    };
+    if comm.any(opened.is_err()) && opened.is_ok() {
+        anyhow::bail!("rank 0 cannot open the recorders in {}", out.display());
+    }
+    let mut recorders = match opened {
         Ok(recorders) => recorders,
         Err(e) => {
             // Nothing has run; the summary says why, like that of a run that failed later.
-            let summary = summary_before_start(scenario, &sim, e.to_string());
+            let summary = summary_before_start(scenario, sim.whole(), e.to_string());
             SummaryRecorder::new(out)
                 .finish(&summary)
                 .with_context(|| format!("{e}; and cannot write its summary"))?;
@@ -375,6 +493,11 @@ fn execute(
         Ok(result) => result,
         Err(e) => anyhow::bail!("{e} (summary so far in {})", out.display()),
     };
+    if !root {
+        return Ok(result.stopped_by.map_or(ExitCode::SUCCESS, |signal| {
+            ExitCode::from(128 + signal as u8)
+        }));
+    }
     let s = &result.summary;
     if let Some(signal) = result.stopped_by {
         eprintln!(

@@ -75,6 +75,43 @@ impl Particles {
         0.5 * (self.velocity[node] + self.previous_velocity[node])
     }
 
+    /// Number of `f64` in one node's record ([`Self::pack_node`]).
+    pub const RECORD: usize = 31;
+
+    /// Append node `i`'s whole state to `out` as [`Self::RECORD`] numbers: what a node that
+    /// moves to another rank, or is a ghost there, takes with it (docs/parallel.md).
+    pub fn pack_node(&self, i: usize, out: &mut Vec<f64>) {
+        for v in [
+            self.position[i],
+            self.reference_position[i],
+            self.velocity[i],
+            self.previous_velocity[i],
+        ] {
+            out.extend_from_slice(&v.to_array());
+        }
+        out.extend_from_slice(&[self.mass[i], self.volume[i]]);
+        out.extend_from_slice(&self.stress[i].to_cols_array());
+        out.extend_from_slice(&self.material_state[i].to_array());
+        out.extend_from_slice(&[self.plastic_work[i], f64::from(self.body[i])]);
+    }
+
+    /// Append the node of a record of [`Self::pack_node`] (its first [`Self::RECORD`]
+    /// numbers).
+    pub fn push_packed(&mut self, r: &[f64]) {
+        let v = |k: usize| DVec3::from_slice(&r[3 * k..3 * k + 3]);
+        self.position.push(v(0));
+        self.reference_position.push(v(1));
+        self.velocity.push(v(2));
+        self.previous_velocity.push(v(3));
+        self.mass.push(r[12]);
+        self.volume.push(r[13]);
+        self.stress.push(DMat3::from_cols_slice(&r[14..23]));
+        self.material_state
+            .push(MaterialState::from_array(&r[23..29]));
+        self.plastic_work.push(r[29]);
+        self.body.push(r[30] as u32);
+    }
+
     /// Append a body's nodes, all in the stress-free initial state of `material`
     /// ([`Material::initial_state`]) with velocity `velocity`.
     pub fn push_nodes(

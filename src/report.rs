@@ -284,6 +284,11 @@ pub struct Summary {
     pub constant_basis_nodes_max: usize,
     /// The largest temperature, plastic strain rate and damage of any recorded step.
     pub material_maxima: MaterialMaxima,
+    /// Of a run spread over ranks (docs/parallel.md): the ranks, the largest owned count
+    /// and the ghosts of the last candidate search, and the bytes sent, summed over the
+    /// ranks; absent in a single process.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub parallel: Option<crate::solver::ParallelCounters>,
 }
 
 /// The penetration results of `summary.json` ([`crate::scenario::PenetrationSpec`]).

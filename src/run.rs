@@ -20,7 +20,7 @@ use crate::report::{
     ResumedFrom, Status, Summary, COMMIT, VERSION,
 };
 use crate::scenario::Scenario;
-use crate::solver::{Simulation, StepError};
+use crate::solver::{Comm, Simulation, StepError};
 
 /// How to run.
 #[derive(Clone, Debug, Default)]
@@ -164,7 +164,11 @@ pub fn run_controlled(
     control: &RunControl,
     recorder: &mut dyn Recorder,
 ) -> Result<RunResult, RunError> {
-    let progress = progress_bar(quiet);
+    // Spread over ranks, rank 0 records, writes the checkpoints and shows the progress;
+    // every decision to stop is taken by all ranks together.
+    let comm = sim.domain().shared_comm();
+    let root = comm.rank() == 0;
+    let progress = progress_bar(quiet || !root);
     let start = Instant::now();
     let policy = control.checkpoints.as_ref();
     let mut run = match &control.resume {
@@ -189,40 +193,44 @@ pub fn run_controlled(
             .map_or(f64::INFINITY, |every| ((t / every).floor() + 1.0) * every)
     };
     let mut next_checkpoint = checkpoint_after(sim.time);
-    let probe = scenario.penetration.as_ref().map(|spec| {
+    let probe = scenario.penetration.as_ref().and_then(|spec| {
+        let whole = sim.assembled()?;
         let index = |name: &str| {
-            sim.bodies
+            whole
+                .bodies
                 .iter()
                 .position(|b| b.name == name)
                 .expect("validated body name")
         };
-        PenetrationProbe::new(
-            &sim.particles,
-            &sim.bodies,
+        Some(PenetrationProbe::new(
+            &whole.particles,
+            &whole.bodies,
             index(&spec.projectile),
             index(&spec.target),
-        )
+        ))
     });
     let probe = probe.as_ref();
-    let mut failure = match &control.resume {
-        Some(_) => recorder.continue_from(&run.history),
+    let started = match &control.resume {
+        Some(_) if root => recorder.continue_from(&run.history),
+        Some(_) => Ok(()),
         None => record(&sim, probe, recorder, &mut run.history),
-    }
-    .err()
-    .map(Failure::Record);
+    };
+    let mut failure = agree(&*comm, started.err().map(Failure::Record));
     let mut recorded_step = sim.step;
     let mut checkpoints = Checkpoints::default();
     let mut last_checkpoint_wall = Instant::now();
     let mut stopped_by = None;
     // The solver shortens the last step to land on the end time; stop within a sliver of it.
     while failure.is_none() && !sim.finished() {
+        // A failed step fails on every rank at once ([`Simulation::step`]).
         if let Err(e) = sim.step() {
             failure = Some(Failure::Step(e));
             break;
         }
         if sim.time >= run.next_output || sim.finished() {
-            if let Err(e) = record(&sim, probe, recorder, &mut run.history) {
-                failure = Some(Failure::Record(e));
+            let recorded = record(&sim, probe, recorder, &mut run.history);
+            failure = agree(&*comm, recorded.err().map(Failure::Record));
+            if failure.is_some() {
                 break;
             }
             recorded_step = sim.step;
@@ -240,18 +248,23 @@ pub fn run_controlled(
             .stop
             .as_ref()
             .map_or(0, |s| s.load(Ordering::SeqCst));
+        let signal = comm.max(signal as f64) as usize;
         if let Some(policy) = policy {
             let due = sim.time >= next_checkpoint
                 || policy
                     .every_wall
                     .is_some_and(|s| last_checkpoint_wall.elapsed().as_secs_f64() >= s);
-            if due || signal != 0 {
+            if comm.any(due) || signal != 0 {
                 if sim.time >= next_checkpoint {
                     next_checkpoint = checkpoint_after(sim.time);
                 }
                 run.wall_seconds = wall_before + start.elapsed().as_secs_f64();
-                if let Err(e) = checkpoints.write(policy, &sim, &run) {
-                    failure = Some(Failure::Checkpoint(e));
+                let written = match sim.assembled() {
+                    Some(whole) => checkpoints.write(policy, &whole, &run),
+                    None => Ok(()),
+                };
+                failure = agree(&*comm, written.err().map(Failure::Checkpoint));
+                if failure.is_some() {
                     break;
                 }
                 last_checkpoint_wall = Instant::now();
@@ -260,9 +273,8 @@ pub fn run_controlled(
         if signal != 0 {
             stopped_by = Some(signal as i32);
             if recorded_step != sim.step {
-                if let Err(e) = record(&sim, probe, recorder, &mut run.history) {
-                    failure = Some(Failure::Record(e));
-                }
+                let recorded = record(&sim, probe, recorder, &mut run.history);
+                failure = agree(&*comm, recorded.err().map(Failure::Record));
             }
             break;
         }
@@ -278,16 +290,22 @@ pub fn run_controlled(
         checkpoint: checkpoints.last().map(|p| p.display().to_string()),
         resumed_from,
     };
+    let whole = sim.assembled();
     let summary = summarise(
         scenario,
         &run.started,
-        &sim,
+        whole.as_deref().unwrap_or(&sim),
         probe,
         &run.history,
         wall_before + start.elapsed().as_secs_f64(),
         outcome,
     );
-    let finished = recorder.finish(&summary);
+    drop(whole);
+    let finished = if root {
+        recorder.finish(&summary)
+    } else {
+        Ok(())
+    };
     match (failure, finished) {
         (Some(Failure::Step(error)), _) => Err(RunError::Step {
             error,
@@ -377,6 +395,20 @@ enum Failure {
     Checkpoint(CheckpointError),
 }
 
+/// `failure` of rank 0's recorders or checkpoints made known to every rank (collective):
+/// the others stop with the note that rank 0 failed (rank 0 reports its own error).
+fn agree(comm: &dyn Comm, failure: Option<Failure>) -> Option<Failure> {
+    if !comm.any(failure.is_some()) {
+        return None;
+    }
+    failure.or_else(|| {
+        Some(Failure::Record(RecordError {
+            target: "the outputs of rank 0".into(),
+            reason: "rank 0 could not write them".into(),
+        }))
+    })
+}
+
 /// How the loop ended, for the summary.
 struct Outcome {
     error: Option<String>,
@@ -385,13 +417,17 @@ struct Outcome {
     resumed_from: Option<ResumedFrom>,
 }
 
-/// Record the current state of `sim`: its history row, and the frame to `recorder`.
+/// Record the current state of `sim`: its history row, and the frame to `recorder` (spread
+/// over ranks, the state gathered on rank 0, which records it; collective).
 fn record(
     sim: &Simulation,
     probe: Option<&PenetrationProbe>,
     recorder: &mut dyn Recorder,
     history: &mut Vec<HistoryRow>,
 ) -> Result<(), RecordError> {
+    let Some(sim) = sim.assembled() else {
+        return Ok(());
+    };
     let mut frame = Frame::new(
         sim.step,
         sim.time,
@@ -500,6 +536,7 @@ fn summarise(
             .fold(MaterialMaxima::default(), |m, r| m.max(r.maxima)),
         constant_basis_nodes: sim.constant_basis_nodes(),
         constant_basis_nodes_max: sim.constant_basis_nodes_max,
+        parallel: sim.domain().totals.map(|t| t.counters),
     }
 }
 

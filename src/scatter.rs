@@ -24,15 +24,16 @@ pub struct Scatter<T> {
 
 impl<T: Copy + Default + Send + Sync + Add<Output = T>> Scatter<T> {
     /// `out[i] = sum over sources s of what contribute(s, part) adds into part[i]`, for `n`
-    /// outputs and sources `0..sources`.
+    /// outputs and the sources of the [`TASKS`] chunks `bounds[t]..bounds[t + 1]`
+    /// ([`even_bounds`] of the number of sources, unless a run spread over ranks cuts them
+    /// by global index, [`crate::solver::Domain::source_bounds`]).
     pub fn add(
         &mut self,
         n: usize,
-        sources: usize,
+        bounds: &[usize; TASKS + 1],
         out: &mut Vec<T>,
         contribute: impl Fn(usize, &mut [T]) + Sync,
     ) {
-        let chunk = sources.div_ceil(TASKS).max(1);
         self.parts.resize(TASKS, Vec::new());
         self.parts
             .par_iter_mut()
@@ -40,7 +41,7 @@ impl<T: Copy + Default + Send + Sync + Add<Output = T>> Scatter<T> {
             .for_each(|(task, part)| {
                 part.clear();
                 part.resize(n, T::default());
-                for source in (task * chunk).min(sources)..((task + 1) * chunk).min(sources) {
+                for source in bounds[task]..bounds[task + 1] {
                     contribute(source, part);
                 }
             });
@@ -51,6 +52,13 @@ impl<T: Copy + Default + Send + Sync + Add<Output = T>> Scatter<T> {
             *o = parts.iter().fold(T::default(), |sum, part| sum + part[i]);
         });
     }
+}
+
+/// The [`TASKS`] chunks of `0..sources` of equal length (the last shorter), as bounds:
+/// chunk `t` is `bounds[t]..bounds[t + 1]`.
+pub fn even_bounds(sources: usize) -> [usize; TASKS + 1] {
+    let chunk = sources.div_ceil(TASKS).max(1);
+    std::array::from_fn(|t| (t * chunk).min(sources))
 }
 
 /// `sum_{i < n} term(i)` for `K` sums at once, bitwise the same whatever the number of

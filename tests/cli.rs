@@ -5,7 +5,6 @@
 mod common;
 use common::{scratch, slrkpm};
 use std::path::Path;
-use std::process::Command;
 
 use slrkpm::report::Status;
 use slrkpm::run::{run_simulation, RunError, RunOptions};
@@ -406,12 +405,13 @@ fn check_reports_frames_and_wall_time() {
 }
 
 /// Started by an MPI launcher as one of several processes (the environment `mpirun` sets),
-/// slrkpm, which runs in one process, refuses: each copy would run the whole scenario into
-/// the same outputs. Rank 0 prints the one message; every rank exits non-zero.
+/// slrkpm built without the `mpi` feature refuses: each copy would run the whole scenario
+/// into the same outputs. Rank 0 prints the one message; every rank exits non-zero.
+#[cfg(not(feature = "mpi"))]
 #[test]
 fn several_processes_under_a_launcher_are_refused() {
     let launched = |vars: &[(&str, &str)]| {
-        let mut command = Command::new(env!("CARGO_BIN_EXE_slrkpm"));
+        let mut command = std::process::Command::new(env!("CARGO_BIN_EXE_slrkpm"));
         command.args(["check", "scenarios/taylor_bar_coarse.ron"]);
         for name in [
             "OMPI_COMM_WORLD_SIZE",

@@ -34,6 +34,7 @@ use rayon::prelude::*;
 use super::{GradientOperator, ShapeFailure};
 use crate::neighbours::{split_rows_mut, NeighbourList};
 use crate::particles::{Body, Particles};
+use crate::scatter::even_bounds;
 use crate::shape::UnresolvedBasis;
 use crate::shape::{self, Separations};
 
@@ -131,14 +132,18 @@ pub(super) fn correct(
     )?;
     // b_I = sum_B Psi_I(x_B) a_B.
     let (values, offsets) = (&op.facet_values, &op.facet_offsets);
-    op.boundary_scatter
-        .add(n, facets.len(), &mut op.boundary_integral, |f, part| {
+    op.boundary_scatter.add(
+        n,
+        &even_bounds(facets.len()),
+        &mut op.boundary_integral,
+        |f, part| {
             let a = facets.area[f];
             let row = neighbours.row(facets.node[f] as usize);
             for (&i, &psi) in row.iter().zip(&values[offsets[f]..offsets[f + 1]]) {
                 part[i as usize] += a * psi;
             }
-        });
+        },
+    );
     // phi_I(x_L) for every pair of the rows, once. (This array and the test gradients are
     // written whole, so they are resized, not cleared.)
     op.kernel_values.resize(op.trial.len(), 0.0);
@@ -152,18 +157,19 @@ pub(super) fn correct(
     });
     // (sum_L grad^Psi_I(x_L) V_L, sum_L phi_I(x_L) V_L) per node I.
     let (trial, phi) = (&op.trial, &op.kernel_values);
-    op.moment_scatter.add(n, n, &mut op.moments, |node, part| {
-        let volume = particles.volume[node];
-        let range = neighbours.row_range(node);
-        for ((&i, g), w) in neighbours
-            .row(node)
-            .iter()
-            .zip(&trial[range.clone()])
-            .zip(&phi[range])
-        {
-            part[i as usize] += (*g * volume).extend(w * volume);
-        }
-    });
+    op.moment_scatter
+        .add(n, &even_bounds(n), &mut op.moments, |node, part| {
+            let volume = particles.volume[node];
+            let range = neighbours.row_range(node);
+            for ((&i, g), w) in neighbours
+                .row(node)
+                .iter()
+                .zip(&trial[range.clone()])
+                .zip(&phi[range])
+            {
+                part[i as usize] += (*g * volume).extend(w * volume);
+            }
+        });
     let (boundary, moments) = (&op.boundary_integral, &op.moments);
     op.xi.clear();
     op.xi.par_extend(

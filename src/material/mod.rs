@@ -95,6 +95,41 @@ impl Default for MaterialState {
     }
 }
 
+impl MaterialState {
+    /// Its fields in declaration order, for a node's record
+    /// ([`crate::particles::Particles::pack_node`]).
+    pub fn to_array(&self) -> [f64; 6] {
+        let Self {
+            eps_p,
+            plastic_strain_rate,
+            temperature,
+            damage,
+            internal_energy,
+            relative_volume,
+        } = *self;
+        [
+            eps_p,
+            plastic_strain_rate,
+            temperature,
+            damage,
+            internal_energy,
+            relative_volume,
+        ]
+    }
+
+    /// The state of [`Self::to_array`]'s first six numbers of `a`.
+    pub fn from_array(a: &[f64]) -> Self {
+        Self {
+            eps_p: a[0],
+            plastic_strain_rate: a[1],
+            temperature: a[2],
+            damage: a[3],
+            internal_energy: a[4],
+            relative_volume: a[5],
+        }
+    }
+}
+
 /// Why a material could not complete a stress update.
 #[derive(Clone, Copy, Debug, PartialEq, thiserror::Error)]
 pub enum MaterialError {

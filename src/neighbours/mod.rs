@@ -22,6 +22,8 @@ pub mod cells;
 use glam::DVec3;
 use rayon::prelude::*;
 
+use crate::solver::{Comm, SingleProcess};
+
 pub use cells::CellList;
 
 /// Compressed sparse row neighbour lists: the neighbours of node `i` are
@@ -253,6 +255,17 @@ pub fn largest_move(now: &[DVec3], then: &[DVec3]) -> f64 {
 /// reflection, and `R T = T`, so `|R u_k - T| = |u_k - T|`: the bound then holds for the
 /// pairs of a point and an image too, whether or not the image is stored.
 pub fn largest_move_about(now: &[DVec3], then: &[DVec3], mirrored: [bool; 3]) -> f64 {
+    largest_move_over(now, then, mirrored, &SingleProcess)
+}
+
+/// [`largest_move_about`] of the points of all ranks of `comm`, each holding `now` and `then`
+/// of its own (collective; duplicates, a rank's ghosts, change nothing).
+pub fn largest_move_over(
+    now: &[DVec3],
+    then: &[DVec3],
+    mirrored: [bool; 3],
+    comm: &dyn Comm,
+) -> f64 {
     let (lo, hi) = now
         .par_iter()
         .zip(then)
@@ -261,17 +274,21 @@ pub fn largest_move_about(now: &[DVec3], then: &[DVec3], mirrored: [bool; 3]) ->
             || (DVec3::INFINITY, DVec3::NEG_INFINITY),
             |a, b| (a.0.min(b.0), a.1.max(b.1)),
         );
-    let mut translation = 0.5 * (lo + hi);
+    let (mut lo, mut hi) = (lo.to_array(), hi.to_array());
+    comm.min_all(&mut lo);
+    comm.max_all(&mut hi);
+    let mut translation = 0.5 * (DVec3::from_array(lo) + DVec3::from_array(hi));
     for (k, &m) in mirrored.iter().enumerate() {
         if m {
             translation[k] = 0.0;
         }
     }
-    now.par_iter()
+    let largest = now
+        .par_iter()
         .zip(then)
         .map(|(x, x0)| (*x - *x0 - translation).length_squared())
-        .reduce(|| 0.0, f64::max)
-        .sqrt()
+        .reduce(|| 0.0, f64::max);
+    comm.max(largest).sqrt()
 }
 
 /// Exact fixed-radius lists each step, filtered from cell-list candidate lists with a skin.
@@ -339,18 +356,31 @@ impl VerletSearch {
     /// have closed by more than twice the largest move since the last search
     /// ([`largest_move_about`], about the group's common translation, so that a body in free
     /// flight does not use up the skin).
-    pub fn stale(&self, points: &[DVec3], groups: &[SearchGroup]) -> bool {
-        if self.reference.len() != points.len() || self.candidate_radii.len() != groups.len() {
+    /// Over the ranks of `comm`, each with its own nodes (collective): stale on every rank if
+    /// on any.
+    pub fn stale(&self, points: &[DVec3], groups: &[SearchGroup], comm: &dyn Comm) -> bool {
+        let unsearched =
+            self.reference.len() != points.len() || self.candidate_radii.len() != groups.len();
+        if comm.any(unsearched) {
             return true;
         }
-        !groups.iter().zip(&self.candidate_radii).all(|(g, &rc)| {
-            let moved = largest_move_about(
-                &points[g.nodes.clone()],
-                &self.reference[g.nodes.clone()],
-                g.mirrored,
-            );
-            g.radius + 2.0 * moved < rc
-        })
+        // Every group's move is reduced, so that every rank makes the same calls.
+        let moved: Vec<f64> = groups
+            .iter()
+            .map(|g| {
+                largest_move_over(
+                    &points[g.nodes.clone()],
+                    &self.reference[g.nodes.clone()],
+                    g.mirrored,
+                    comm,
+                )
+            })
+            .collect();
+        !groups
+            .iter()
+            .zip(&self.candidate_radii)
+            .zip(moved)
+            .all(|((g, &rc), moved)| g.radius + 2.0 * moved < rc)
     }
 
     /// Exact rows from the candidate rows.
@@ -460,7 +490,7 @@ mod tests {
                 },
             ];
             let row_radius = |i: usize| if i < 500 { radius } else { 0.1 };
-            let stale = search.stale(&points, &groups);
+            let stale = search.stale(&points, &groups, &SingleProcess);
             search.update(
                 &points,
                 points.len(),
@@ -491,14 +521,14 @@ mod tests {
             ..Default::default()
         }];
         let full = |_: usize| 0.15;
-        let stale = search.stale(&points, &groups);
+        let stale = search.stale(&points, &groups, &SingleProcess);
         search.update(&points, points.len(), &groups, &full, &mut fast, stale);
         let searches = search.searches;
         for _ in 0..20 {
             points
                 .iter_mut()
                 .for_each(|p| *p += DVec3::new(0.3, 0.1, -0.2));
-            let stale = search.stale(&points, &groups);
+            let stale = search.stale(&points, &groups, &SingleProcess);
             search.update(&points, points.len(), &groups, &full, &mut fast, stale);
             slow.build_brute_force(&points, &groups);
             assert_eq!(sorted_rows(&fast), sorted_rows(&slow));
@@ -507,7 +537,7 @@ mod tests {
         // Per-row radii below the group's: each row is the brute-force row cut at its own
         // radius.
         let own = |i: usize| 0.08 + 0.07 * (i % 5) as f64 / 4.0;
-        let stale = search.stale(&points, &groups);
+        let stale = search.stale(&points, &groups, &SingleProcess);
         search.update(&points, points.len(), &groups, &own, &mut fast, stale);
         for (i, row) in sorted_rows(&slow).into_iter().enumerate() {
             let cut: Vec<u32> = row

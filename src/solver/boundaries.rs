@@ -9,7 +9,9 @@ impl Simulation {
     pub(super) fn apply_boundaries(&mut self) {
         let mut absorbed = 0.0;
         for boundary in &self.boundaries {
-            absorbed += boundary.constrain(&mut self.particles, &self.bodies, self.dt);
+            absorbed += boundary.constrain(&mut self.particles, &self.bodies, self.dt, &|i| {
+                self.domain.owns(i)
+            });
         }
         self.ledger.wall += absorbed;
     }

@@ -1,7 +1,7 @@
 //! The energy ledger: every energy of the bodies at the current full step, each computed on
 //! its own, so that their sum against the initial kinetic energy is a real check.
 
-use super::{Comm, Simulation};
+use super::Simulation;
 use crate::scatter::sums;
 
 /// Energy that left the bodies' kinetic and strain energy through other channels (J).
@@ -92,11 +92,16 @@ impl Energies {
 }
 
 impl Simulation {
-    /// The energies at `t^n`, each computed on its own.
+    /// The energies at `t^n`, each computed on its own, over this rank's owned nodes and its
+    /// ledger (of a run spread over ranks, [`Simulation::assembled`] holds them all).
     pub fn energies(&self) -> Energies {
         let p = &self.particles;
         let bodies = &self.bodies;
+        let domain = &self.domain;
         let [kinetic, elastic, plastic] = sums(p.len(), |i| {
+            if !domain.owns(i) {
+                return [0.0; 3];
+            }
             let v = p.full_step_velocity(i);
             let material = &bodies[p.body[i] as usize].material;
             [
@@ -111,10 +116,7 @@ impl Simulation {
             ]
         });
         let work = &self.stabilisation.work;
-        let [stabilisation] = sums(work.len(), |i| [work[i]]);
-        // Each process holds its own nodes' share of every energy and of the ledger.
-        let [kinetic, elastic, plastic, stabilisation] =
-            [kinetic, elastic, plastic, stabilisation].map(|e| self.comm.sum(e));
+        let [stabilisation] = sums(work.len(), |i| [if domain.owns(i) { work[i] } else { 0.0 }]);
         let EnergyLedger {
             wall,
             contact,
@@ -122,8 +124,6 @@ impl Simulation {
             vc_correction,
             viscous,
         } = self.ledger;
-        let [wall, contact, gravity, vc_correction, viscous] =
-            [wall, contact, gravity, vc_correction, viscous].map(|e| self.comm.sum(e));
         Energies {
             kinetic,
             elastic,

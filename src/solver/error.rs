@@ -112,6 +112,15 @@ pub enum StepError {
         /// The node's volume over its initial volume.
         volume_ratio: f64,
     },
+    /// Another rank of a run spread over ranks could not complete the step
+    /// ([`super::decomposition`]); its own error is `message`.
+    #[error("{message} (on rank {rank})")]
+    OnRank {
+        /// The rank that failed (the lowest, if several did).
+        rank: usize,
+        /// Its error.
+        message: String,
+    },
 }
 
 /// The part of a node's state that [`StepError::NonFinite`] found bad.
@@ -155,13 +164,15 @@ impl Simulation {
     pub(super) fn check_finite(&mut self) -> Result<(), StepError> {
         let p = &self.particles;
         let limit = RUNAWAY_FACTOR * self.fastest_signal;
+        let domain = &self.domain;
         let bad = (0..p.len()).into_par_iter().find_first(|&i| {
-            !(p.position[i].is_finite()
-                && p.velocity[i].is_finite()
-                && p.stress[i].is_finite()
-                && p.volume[i].is_finite()
-                && p.volume[i] > 0.0
-                && p.velocity[i].length_squared() <= limit * limit)
+            domain.owns(i)
+                && !(p.position[i].is_finite()
+                    && p.velocity[i].is_finite()
+                    && p.stress[i].is_finite()
+                    && p.volume[i].is_finite()
+                    && p.volume[i] > 0.0
+                    && p.velocity[i].length_squared() <= limit * limit)
         });
         match bad {
             None => Ok(()),
@@ -174,7 +185,7 @@ impl Simulation {
                     signal: self.fastest_signal,
                     body: body.to_string(),
                     particle,
-                    node,
+                    node: self.domain.global_node(node),
                 })
             }
             Some(node) => {
@@ -194,7 +205,7 @@ impl Simulation {
                     time: self.time,
                     body: body.to_string(),
                     particle,
-                    node,
+                    node: self.domain.global_node(node),
                 })
             }
         }

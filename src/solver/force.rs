@@ -5,7 +5,7 @@
 
 use glam::{DMat3, DVec3};
 
-use super::{Comm, Simulation};
+use super::Simulation;
 use crate::integration::{stabilisation_weights, GradientOperator, IntegrationKind};
 use crate::neighbours::NeighbourList;
 use crate::particles::{Body, Particles};
@@ -25,6 +25,7 @@ impl Simulation {
             self.discretisation.beta,
             p,
             p.len() + self.halo.ghosts(),
+            &self.domain.source_bounds(p.len()),
             &self.neighbours,
             &self.operator,
             &mut self.force_scatter,
@@ -36,7 +37,6 @@ impl Simulation {
             |node| stabilisation[node],
         );
         self.halo.fold(&mut self.force);
-        self.comm.return_forces(&mut self.force);
     }
 }
 
@@ -48,13 +48,15 @@ impl Simulation {
 /// (called only when the scheme is stabilised). Scattered from the rows of `L` in a fixed
 /// order ([`Scatter`]), so the force is bitwise the same whatever the number of threads.
 /// `force` gets `targets` entries: the particles, then any ghosts the rows index
-/// ([`super::Halo::fold`] returns theirs to their owners).
+/// ([`super::Halo::fold`] returns theirs to their owners); the sources are taken in the
+/// chunks `bounds` ([`Scatter::add`]).
 #[allow(clippy::too_many_arguments)]
 pub(super) fn assemble_internal_force(
     kind: IntegrationKind,
     beta: f64,
     p: &Particles,
     targets: usize,
+    bounds: &[usize; crate::scatter::TASKS + 1],
     neighbours: &NeighbourList,
     op: &GradientOperator,
     scatter: &mut Scatter<DVec3>,
@@ -62,9 +64,8 @@ pub(super) fn assemble_internal_force(
     stress: impl Fn(usize) -> DMat3 + Sync,
     stabilisation: impl Fn(usize) -> [DMat3; 3] + Sync,
 ) {
-    let n = p.len();
     let gradients = op.test_gradients();
-    scatter.add(targets, n, force, |node, f| {
+    scatter.add(targets, bounds, force, |node, f| {
         let row = neighbours.row(node);
         if row.is_empty() {
             return;

@@ -26,11 +26,14 @@
 pub mod boundaries;
 pub mod comm;
 pub mod contact;
+pub mod decomposition;
 pub mod energy;
 pub mod error;
 pub mod force;
 pub mod halo;
 pub mod motion;
+#[cfg(feature = "mpi")]
+pub mod mpi_comm;
 pub mod neighbours;
 pub mod rigid;
 pub mod setup;
@@ -55,6 +58,7 @@ use crate::shape::UnresolvedBasis;
 use crate::viscosity::BulkViscosity;
 
 pub use comm::{Comm, SingleProcess};
+pub use decomposition::{Domain, ParallelCounters, Partition, RankTotals};
 pub use energy::{Energies, EnergyLedger};
 pub use error::{StateField, StepError, MIN_TIME_STEP_RATIO, RUNAWAY_FACTOR};
 pub use halo::Halo;
@@ -199,7 +203,8 @@ pub struct Simulation {
     operator: GradientOperator,
     force: Vec<DVec3>,
     force_scatter: Scatter<DVec3>,
-    comm: SingleProcess,
+    /// This rank's share of the nodes (inactive in a single process).
+    domain: Domain,
 }
 
 impl Simulation {
@@ -208,22 +213,68 @@ impl Simulation {
     pub fn step(&mut self) -> Result<(), StepError> {
         self.timed(Stage::Move, Self::move_nodes);
         // Chokepoint before the search: a non-finite position must not reach the cell list.
-        self.timed(Stage::Measure, Self::check_finite)?;
+        self.timed(Stage::Measure, |s| {
+            let checked = s.check_finite();
+            s.agree(checked)
+        })?;
         self.timed(Stage::Neighbours, Self::rebuild_neighbours);
         self.timed(Stage::ShapeFunctions, |s| {
-            s.build_shape_functions(s.discretisation.unresolved_basis)
+            let built = s.build_shape_functions(s.discretisation.unresolved_basis);
+            s.agree(built)
         })?;
-        self.timed(Stage::Stress, Self::update_stress)?;
+        self.timed(Stage::Stress, |s| {
+            let updated = s.update_stress();
+            s.agree(updated)
+        })?;
         self.timed(Stage::InternalForce, Self::internal_force);
         self.timed(Stage::Contact, Self::update_contact);
         let dt_previous = self.dt;
-        self.dt = self.timed(Stage::TimeStep, |s| s.next_time_step())?;
+        self.dt = self.timed(Stage::TimeStep, |s| {
+            let dt = s.next_time_step();
+            let dt_ok = dt.as_ref().map(|_| ()).map_err(Clone::clone);
+            s.agree(dt_ok).and(dt)
+        })?;
         self.timed(Stage::UpdateVelocity, |s| {
             s.update_velocity(0.5 * (dt_previous + s.dt))
         });
         self.timed(Stage::Boundaries, Self::apply_boundaries);
-        self.timed(Stage::Measure, Self::check_finite)?;
+        self.timed(Stage::Measure, |s| {
+            let checked = s.check_finite();
+            s.agree(checked)
+        })?;
         Ok(())
+    }
+
+    /// `result` of a stage, made the same on every rank: if any rank failed, every rank
+    /// returns an error, rank 0 the failing rank's own (the lowest failing rank's if
+    /// several did), so that no rank goes on to wait in an exchange the others never make.
+    /// Collective; `result` itself in a single process.
+    fn agree(&self, result: Result<(), StepError>) -> Result<(), StepError> {
+        if !self.domain.distributed() {
+            return result;
+        }
+        let comm = self.domain.comm();
+        if !comm.any(result.is_err()) {
+            return Ok(());
+        }
+        let text: Vec<f64> = match &result {
+            Err(e) => e.to_string().bytes().map(f64::from).collect(),
+            Ok(()) => Vec::new(),
+        };
+        let messages = comm.gather(text);
+        result?;
+        let (rank, message) = messages
+            .iter()
+            .enumerate()
+            .find(|(_, m)| !m.is_empty())
+            .map(|(r, m)| (r, m.iter().map(|&b| b as u8 as char).collect()))
+            .unwrap_or((0, String::new()));
+        Err(StepError::OnRank { rank, message })
+    }
+
+    /// This rank's share of the nodes.
+    pub fn domain(&self) -> &Domain {
+        &self.domain
     }
 
     fn timed<R>(&mut self, stage: Stage, f: impl FnOnce(&mut Self) -> R) -> R {
@@ -238,9 +289,13 @@ impl Simulation {
         self.particles.len()
     }
 
-    /// Neighbour pairs stored in the last rebuild.
+    /// Neighbour pairs stored in the last rebuild (of the owned nodes' rows, over all ranks,
+    /// in an assembled simulation).
     pub fn neighbour_pairs(&self) -> usize {
-        self.neighbours.pairs()
+        match self.domain.totals {
+            Some(totals) => totals.neighbour_pairs,
+            None => self.neighbours.pairs(),
+        }
     }
 
     /// The neighbour rows of the last rebuild.
@@ -300,8 +355,13 @@ impl Simulation {
 
     /// Body name and index within the body of global node `node`.
     pub fn locate(&self, node: usize) -> (&str, usize) {
-        let body = &self.bodies[self.particles.body[node] as usize];
-        (&body.name, node - body.nodes.start)
+        let b = self.particles.body[node] as usize;
+        let body = &self.bodies[b];
+        let particle = self
+            .domain
+            .particle(b, node)
+            .unwrap_or(node - body.nodes.start);
+        (&body.name, particle)
     }
 
     /// Whether the end time has been reached, to within a sliver (`1e-9` of the current step)

@@ -12,9 +12,11 @@ use crate::particles::{Body, Motion, Particles};
 use crate::scatter::sums;
 
 impl Simulation {
-    /// [`super::Stage::Move`]: every node by its half-step velocity, the rigid bodies'
-    /// poses by their spins ([`super::RigidBodies::advance_poses`]), the clock by `dt`.
+    /// [`super::Stage::Move`]: every node by its half-step velocity (the ghosts' from their
+    /// owners first, [`super::Domain::exchange_velocities`]), the rigid bodies' poses by
+    /// their spins ([`super::RigidBodies::advance_poses`]), the clock by `dt`.
     pub(super) fn move_nodes(&mut self) {
+        self.domain.exchange_velocities(&mut self.particles);
         move_nodes(&mut self.particles, self.dt);
         self.rigid.advance_poses(self.dt);
         self.time += self.dt;
@@ -45,6 +47,7 @@ impl Simulation {
             &self.contact.force,
             self.gravity,
             dt,
+            &|i| self.domain.owns(i),
             &mut self.ledger,
         );
     }
@@ -85,16 +88,21 @@ fn accelerate(
 /// The work of the contact and gravity forces over the step, booked with the full-step
 /// velocity `v^n = (v^{n-1/2} + v^{n+1/2}) / 2` (the one the kinetic energy uses); on a
 /// prescribed body the force that keeps its velocity does the opposite work, booked as wall
-/// energy.
+/// energy. Only the nodes `counted` are booked (a rank's owned nodes).
+#[allow(clippy::too_many_arguments)]
 fn book_external_work(
     p: &Particles,
     bodies: &[Body],
     contact: &[DVec3],
     g: DVec3,
     dt: f64,
+    counted: &(dyn Fn(usize) -> bool + Sync),
     ledger: &mut EnergyLedger,
 ) {
     let [contact_work, gravity_work, constraint_work] = sums(p.len(), |i| {
+        if !counted(i) {
+            return [0.0; 3];
+        }
         let vn = p.full_step_velocity(i);
         let (fc, fg) = (contact[i], p.mass[i] * g);
         let prescribed = bodies[p.body[i] as usize].motion == Motion::Prescribed;

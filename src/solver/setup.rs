@@ -5,7 +5,7 @@ use glam::{DMat3, DVec3};
 
 use super::energy::EnergyLedger;
 use super::stress::NodeRates;
-use super::{Halo, RigidBodies, Simulation, SingleProcess, Stabilisation, StageTimes};
+use super::{Domain, Halo, RigidBodies, Simulation, Stabilisation, StageTimes};
 use crate::boundary::Boundary;
 use crate::contact::KernelContact;
 use crate::geometry;
@@ -94,7 +94,7 @@ impl Simulation {
             operator: GradientOperator::default(),
             force: Vec::new(),
             force_scatter: Scatter::default(),
-            comm: SingleProcess,
+            domain: Domain::default(),
         };
         sim.initial_time_step = sim.stable_time_step();
         sim.dt = sim

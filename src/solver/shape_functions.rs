@@ -29,7 +29,7 @@ impl Simulation {
                     step: self.step,
                     body: body.to_string(),
                     particle,
-                    node,
+                    node: self.domain.global_node(node),
                     cause,
                 }
             })?;

@@ -52,6 +52,45 @@ impl Stabilisation {
         }
     }
 
+    /// Number of `f64` in one node's record ([`Self::pack_node`]): three stabilisation
+    /// stresses, the work and six stress points of a stress and a material state each.
+    pub const RECORD: usize = 27 + 1 + 6 * (9 + 6);
+
+    /// Append node `i`'s stabilisation state to `out` ([`Self::RECORD`] numbers; none
+    /// unless stabilised).
+    pub fn pack_node(&self, i: usize, out: &mut Vec<f64>) {
+        if self.points.is_empty() {
+            return;
+        }
+        for s in &self.stress[i] {
+            out.extend_from_slice(&s.to_cols_array());
+        }
+        out.push(self.work[i]);
+        for point in self.points[i].iter().flatten() {
+            out.extend_from_slice(&point.stress.to_cols_array());
+            out.extend_from_slice(&point.state.to_array());
+        }
+    }
+
+    /// Append the node of a record of [`Self::pack_node`], if `r` holds one.
+    pub fn push_packed(&mut self, r: &[f64]) {
+        if r.is_empty() {
+            return;
+        }
+        let m = |k: usize| DMat3::from_cols_slice(&r[9 * k..9 * k + 9]);
+        self.stress.push([m(0), m(1), m(2)]);
+        self.work.push(r[27]);
+        let point = |k: usize| {
+            let at = 28 + 15 * k;
+            StressPoint {
+                stress: DMat3::from_cols_slice(&r[at..at + 9]),
+                state: crate::material::MaterialState::from_array(&r[at + 9..at + 15]),
+            }
+        };
+        self.points
+            .push([0, 1, 2].map(|k| [point(2 * k), point(2 * k + 1)]));
+    }
+
     /// Advance every node's stress points over `dt` with its velocity gradient
     /// `velocity_gradient[L]` and its stabilisation gradients, at the reach and weights of its
     /// volume at the start of the step; the work on the stabilisation stresses is

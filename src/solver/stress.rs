@@ -14,7 +14,7 @@ use glam::{DMat3, DVec3};
 use rayon::prelude::*;
 
 use super::force::viscous_pressure;
-use super::{Comm, Simulation, StepError};
+use super::{Simulation, StepError};
 use crate::integration::{row_gradient, GradientOperator};
 use crate::material::tensor::trace;
 use crate::material::MaterialError;
@@ -82,7 +82,7 @@ impl Simulation {
                 time: self.time,
                 body: body.to_string(),
                 particle,
-                node,
+                node: self.domain.global_node(node),
                 cause,
             });
         }
@@ -94,8 +94,12 @@ impl Simulation {
                 .zip(rates.velocity_gradient.par_iter())
                 .for_each(|(rate, l)| *rate = trace(l));
             let (p, rate, bodies) = (&self.particles, &rates.volumetric, &self.bodies);
+            let domain = &self.domain;
             let [power] =
                 sums(p.len(), |i| {
+                    if !domain.owns(i) {
+                        return [0.0];
+                    }
                     [viscous_pressure(&self.bulk_viscosity, p, bodies, rate, i)
                         * rate[i]
                         * p.volume[i]]
@@ -107,8 +111,6 @@ impl Simulation {
             let power = &rates.vc_power;
             self.ledger.vc_correction += dt * sums(power.len(), |i| [power[i]])[0];
         }
-        self.comm
-            .exchange_stresses(&mut self.particles.stress, &mut self.stabilisation.stress);
         Ok(())
     }
 }

@@ -5,7 +5,7 @@ use glam::{DMat3, DVec3};
 use rayon::prelude::*;
 
 use super::force::assemble_internal_force;
-use super::{Comm, Simulation, StepError, MIN_TIME_STEP_RATIO};
+use super::{Simulation, StepError, MIN_TIME_STEP_RATIO};
 use crate::integration::{row_gradient, row_stabilisation_gradients};
 use crate::material::tensor::trace;
 use crate::scatter::Scatter;
@@ -90,6 +90,7 @@ impl Simulation {
             self.discretisation.beta,
             p,
             images.len(),
+            &self.domain.source_bounds(p.len()),
             neighbours,
             op,
             &mut scatter,
@@ -161,7 +162,7 @@ impl Simulation {
             initial: self.initial_time_step,
             body: body.to_string(),
             particle,
-            node,
+            node: self.domain.global_node(node),
             volume_ratio: p.volume[node] * density / p.mass[node],
         }
     }
@@ -187,19 +188,22 @@ impl Simulation {
     /// `dt_b` with their material's wave speed, a resolution of their motion.
     pub fn stable_time_step(&self) -> f64 {
         let p = &self.particles;
+        let owned = |i: &usize| self.domain.owns(*i);
         let min = (0..p.len())
             .into_par_iter()
+            .filter(owned)
             .map(|i| self.node_time_step(i))
             .reduce(|| f64::INFINITY, f64::min);
-        let min = self.comm.min(min);
+        let min = self.domain.comm().min(min);
         if min.is_finite() {
             return self.cfl * min;
         }
         let rigid = (0..p.len())
             .into_par_iter()
+            .filter(owned)
             .map(|i| self.bulk_time_step(i))
             .reduce(|| f64::INFINITY, f64::min);
-        self.cfl * self.comm.min(rigid)
+        self.cfl * self.domain.comm().min(rigid)
     }
 
     /// Node `i`'s term of [`Self::stable_time_step`] before the Courant number (s).

@@ -1,0 +1,798 @@
+//! Domain decomposition (docs/parallel.md): the nodes of a run spread over ranks, each rank
+//! owning the nodes in one part of space and holding copies (ghosts) of the other ranks'
+//! nodes near it.
+//!
+//! The parts are a recursive coordinate bisection (Berger & Bokhari 1987) of the deformable
+//! nodes weighted by their cost ([`Partition`]), recomputed when the heaviest part is more
+//! than [`REBALANCE_THRESHOLD`] over the mean. Ownership, the ghosts and the partition change
+//! only at a new candidate search of the neighbour lists ([`crate::neighbours::VerletSearch`]),
+//! so between two searches every rank holds the same nodes.
+//!
+//! The ghosts are two layers: the first, within the candidate radius `r_c` of the rank's
+//! part (its owned nodes' box), holds every node whose row can contain an owned node before
+//! the next search; the second, out to `2 r_c`, every node the first layer's rows can
+//! contain. The first layer gets rows, shape functions, stress updates and force
+//! contributions of its own, computed again from its owners' inputs, as LAMMPS does with
+//! `newton off` (Plimpton 1995): so only the ghosts' velocities cross ranks each step
+//! ([`Domain::exchange_velocities`]), no position, stress or force does, and every owned
+//! node's force is summed from the same terms in the same order as in one process
+//! ([`Domain::source_bounds`]).
+//!
+//! The local nodes are kept in ascending global index, owned and ghosts together, so each
+//! body is still a range of nodes and each row is still sorted as in one process.
+
+use std::borrow::Cow;
+use std::sync::Arc;
+
+use glam::DVec3;
+
+use super::{Comm, EnergyLedger, Simulation, SingleProcess, Stabilisation};
+use crate::neighbours::{candidate_radius, NeighbourList};
+use crate::particles::Particles;
+use crate::scatter::TASKS;
+
+/// The partition is recomputed at a candidate search when the heaviest rank's owned cost
+/// exceeds the mean by this factor.
+pub const REBALANCE_THRESHOLD: f64 = 1.05;
+
+/// Bisection steps per cut: the cut is found to `2^-60` of its part's extent.
+const BISECTION_STEPS: usize = 60;
+
+/// One cut of a recursive coordinate bisection: the `low` ranks of the part below `at`
+/// along `axis`, the rest at or above it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct Cut {
+    axis: usize,
+    at: f64,
+    low: usize,
+}
+
+/// A recursive coordinate bisection of space into `parts` parts, one per rank: each part is
+/// cut across its longest extent where the cost below is the share of its lower ranks.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Partition {
+    parts: usize,
+    /// The cuts in depth-first order, lower side first.
+    cuts: Vec<Cut>,
+}
+
+impl Partition {
+    /// All of space in one part.
+    pub fn whole() -> Self {
+        Partition {
+            parts: 1,
+            cuts: Vec::new(),
+        }
+    }
+
+    /// The bisection of the points `x` with costs `w` (each rank its own, `comm` reducing
+    /// over them) into `parts` parts. Every rank computes the same cuts: the reductions are
+    /// sums of the costs, exact when the costs are whole numbers.
+    pub fn bisect(x: &[DVec3], w: &[f64], parts: usize, comm: &dyn Comm) -> Self {
+        let mut partition = Partition {
+            parts,
+            cuts: Vec::new(),
+        };
+        let members: Vec<usize> = (0..x.len()).collect();
+        partition.cut(x, w, members, parts, comm);
+        partition
+    }
+
+    fn cut(&mut self, x: &[DVec3], w: &[f64], members: Vec<usize>, parts: usize, comm: &dyn Comm) {
+        if parts < 2 {
+            return;
+        }
+        let (mut lo, mut hi) = ([f64::INFINITY; 3], [f64::NEG_INFINITY; 3]);
+        for &i in &members {
+            for k in 0..3 {
+                lo[k] = lo[k].min(x[i][k]);
+                hi[k] = hi[k].max(x[i][k]);
+            }
+        }
+        comm.min_all(&mut lo);
+        comm.max_all(&mut hi);
+        let axis = (0..3)
+            .max_by(|&a, &b| (hi[a] - lo[a]).total_cmp(&(hi[b] - lo[b])))
+            .unwrap_or(0);
+        let low = parts / 2;
+        let below = |at: f64| {
+            comm.sum(
+                members
+                    .iter()
+                    .filter(|&&i| x[i][axis] < at)
+                    .map(|&i| w[i])
+                    .sum(),
+            )
+        };
+        let total = comm.sum(members.iter().map(|&i| w[i]).sum());
+        let target = total * low as f64 / parts as f64;
+        let (mut a, mut b) = (lo[axis], hi[axis]);
+        if a.is_finite() && b.is_finite() {
+            for _ in 0..BISECTION_STEPS {
+                let mid = 0.5 * (a + b);
+                if mid <= a || mid >= b {
+                    break;
+                }
+                if below(mid) < target {
+                    a = mid;
+                } else {
+                    b = mid;
+                }
+            }
+        } else {
+            b = 0.0;
+        }
+        self.cuts.push(Cut { axis, at: b, low });
+        let (lower, upper): (Vec<usize>, Vec<usize>) =
+            members.into_iter().partition(|&i| x[i][axis] < b);
+        self.cut(x, w, lower, low, comm);
+        self.cut(x, w, upper, parts - low, comm);
+    }
+
+    /// The rank whose part holds `x`.
+    pub fn owner(&self, x: DVec3) -> usize {
+        let (mut first, mut parts, mut k) = (0, self.parts, 0);
+        while parts > 1 {
+            let cut = self.cuts[k];
+            if x[cut.axis] < cut.at {
+                parts = cut.low;
+                k += 1;
+            } else {
+                // Skip the lower side's cuts: a part of `n` ranks has `n - 1`.
+                k += cut.low;
+                first += cut.low;
+                parts -= cut.low;
+            }
+        }
+        first
+    }
+}
+
+/// What the run's ranks did, for `summary.json`: from the last candidate search (the ghost
+/// layers) and summed over the steps (the messages).
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct ParallelCounters {
+    /// Number of ranks.
+    pub ranks: usize,
+    /// Owned nodes of this rank at the last search.
+    pub owned: usize,
+    /// Ghost nodes of this rank at the last search (both layers).
+    pub ghosts: usize,
+    /// Bytes this rank sent in the per-step exchange of the ghosts' velocities.
+    pub velocity_bytes: f64,
+    /// Bytes this rank sent at the candidate searches (migrating nodes and new ghosts).
+    pub redistribution_bytes: f64,
+    /// Per-step exchanges made.
+    pub exchanges: u64,
+    /// Candidate searches at which the nodes were redistributed.
+    pub redistributions: u64,
+    /// Redistributions at which the partition was recomputed.
+    pub rebalances: u64,
+    /// Nodes that moved to another rank, summed over the redistributions.
+    pub migrated: u64,
+    /// The heaviest rank's owned cost over the mean at the last search.
+    pub imbalance: f64,
+}
+
+/// The totals over all ranks that an assembled simulation reports in place of its own
+/// (it has no neighbour rows of its own).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct RankTotals {
+    /// Neighbour pairs in the owned nodes' rows.
+    pub neighbour_pairs: usize,
+    /// Per-rank counters summed over the ranks (the maxima for `owned`, `imbalance`).
+    pub counters: ParallelCounters,
+}
+
+/// This rank's share of the nodes: which local nodes it owns, which are ghosts of which
+/// layer, and whom it exchanges with. A single process has an inactive domain: every node
+/// owned, nothing exchanged.
+#[derive(Clone, Debug)]
+pub struct Domain {
+    comm: Arc<dyn Comm>,
+    partition: Partition,
+    /// Per local node, its global index, ascending; empty in a single process.
+    global: Vec<u32>,
+    /// Per local node, whether this rank owns it.
+    owned: Vec<bool>,
+    /// Per local node, whether it gets a row (owned or in the first ghost layer).
+    rows: Vec<bool>,
+    /// Per rank, the local owned nodes whose velocities it holds as ghosts, in its order.
+    send: Vec<Vec<u32>>,
+    /// Per rank, the local ghosts it owns, in the order it sends them.
+    receive: Vec<Vec<u32>>,
+    /// The number of nodes over all ranks.
+    global_nodes: usize,
+    /// Per body, the global index of its first node.
+    body_start: Vec<usize>,
+    /// Rank 0's copy of the whole simulation as set up, which [`Simulation::assembled`]
+    /// fills with the gathered state for the outputs.
+    template: Option<Box<Simulation>>,
+    /// In an assembled simulation, the totals over the ranks.
+    pub totals: Option<RankTotals>,
+    /// This rank's counters.
+    pub counters: ParallelCounters,
+}
+
+impl Default for Domain {
+    fn default() -> Self {
+        Domain {
+            comm: Arc::new(SingleProcess),
+            partition: Partition::whole(),
+            global: Vec::new(),
+            owned: Vec::new(),
+            rows: Vec::new(),
+            send: Vec::new(),
+            receive: Vec::new(),
+            global_nodes: 0,
+            body_start: Vec::new(),
+            template: None,
+            totals: None,
+            counters: ParallelCounters::default(),
+        }
+    }
+}
+
+/// A node's record as it crosses ranks: its global index, [`Particles::pack_node`] and
+/// [`Stabilisation::pack_node`].
+fn pack(p: &Particles, s: &Stabilisation, global: u32, i: usize, out: &mut Vec<f64>) {
+    out.push(f64::from(global));
+    p.pack_node(i, out);
+    s.pack_node(i, out);
+}
+
+/// The distance from `x` to the box `[lo, hi]` (infinite for an empty box).
+fn box_distance(x: DVec3, lo: DVec3, hi: DVec3) -> f64 {
+    if lo.x > hi.x {
+        return f64::INFINITY;
+    }
+    (lo - x).max(x - hi).max(DVec3::ZERO).length()
+}
+
+impl Domain {
+    /// Whether the nodes are spread over more than one rank.
+    pub fn distributed(&self) -> bool {
+        !self.global.is_empty() || self.comm.size() > 1
+    }
+
+    /// The exchanges and reductions of this run.
+    pub fn comm(&self) -> &dyn Comm {
+        &*self.comm
+    }
+
+    /// [`Self::comm`], shared.
+    pub fn shared_comm(&self) -> Arc<dyn Comm> {
+        self.comm.clone()
+    }
+
+    /// Whether this rank owns local node `i` (every node in a single process): the nodes
+    /// that count in sums, minima and checks.
+    pub fn owns(&self, i: usize) -> bool {
+        self.owned.get(i).copied().unwrap_or(true)
+    }
+
+    /// Whether local node `i` gets a neighbour row (the owned nodes and the first ghost
+    /// layer).
+    pub fn has_row(&self, i: usize) -> bool {
+        self.rows.get(i).copied().unwrap_or(true)
+    }
+
+    /// The global index of local node `i`.
+    pub fn global_node(&self, i: usize) -> usize {
+        self.global.get(i).map_or(i, |&g| g as usize)
+    }
+
+    /// The index within body `body` of local node `i`.
+    pub fn particle(&self, body: usize, i: usize) -> Option<usize> {
+        Some(self.global_node(i) - self.body_start.get(body)?)
+    }
+
+    /// The bounds of the [`TASKS`] source chunks of a scatter over `n` local nodes: in a
+    /// single process `n` cut evenly ([`crate::scatter::even_bounds`]); spread over ranks,
+    /// the local nodes of the chunks that cut all nodes evenly by global index, so that every
+    /// owned node's sum has the terms and order it has in one process.
+    pub fn source_bounds(&self, n: usize) -> [usize; TASKS + 1] {
+        if self.global.is_empty() {
+            return crate::scatter::even_bounds(n);
+        }
+        let chunk = self.global_nodes.div_ceil(TASKS).max(1);
+        std::array::from_fn(|t| {
+            let first = (t * chunk).min(self.global_nodes);
+            self.global.partition_point(|&g| (g as usize) < first)
+        })
+    }
+
+    /// Bring the ghosts' velocities `v^{n+1/2}` up to date from their owners, before the
+    /// move; nothing in a single process. That is all that crosses ranks each step: the move
+    /// then gives the ghosts their owners' positions bit for bit (the same `x + dt v`), and
+    /// the velocity update keeps their velocity before it, as their owners do.
+    pub fn exchange_velocities(&mut self, p: &mut Particles) {
+        if self.global.is_empty() {
+            return;
+        }
+        let outgoing: Vec<Vec<f64>> = self
+            .send
+            .iter()
+            .map(|nodes| {
+                nodes
+                    .iter()
+                    .flat_map(|&i| p.velocity[i as usize].to_array())
+                    .collect()
+            })
+            .collect();
+        self.counters.velocity_bytes += 8.0 * outgoing.iter().map(Vec::len).sum::<usize>() as f64;
+        self.counters.exchanges += 1;
+        let incoming = self.comm.exchange(outgoing);
+        for (slots, m) in self.receive.iter().zip(&incoming) {
+            for (&i, v) in slots.iter().zip(m.chunks_exact(3)) {
+                p.velocity[i as usize] = DVec3::from_slice(v);
+            }
+        }
+    }
+}
+
+/// Why a simulation cannot be spread over ranks (yet): what it has that this build only runs
+/// in one process, or more ranks than nodes.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+#[error("cannot run on {ranks} processes: {reason}; run it in one process (without mpirun, or with -np 1)")]
+pub struct NotDistributable {
+    /// The number of ranks asked for.
+    pub ranks: usize,
+    /// What stands in the way.
+    pub reason: String,
+}
+
+impl Simulation {
+    /// Why this simulation cannot run on `ranks` ranks, if it cannot: the parts of the
+    /// method that are not spread over ranks yet (docs/parallel.md, "What runs on ranks"),
+    /// or a body with fewer nodes than ranks.
+    pub fn distributable(&self, ranks: usize) -> Result<(), NotDistributable> {
+        let refuse = |reason: String| Err(NotDistributable { ranks, reason });
+        if let Some(body) = self.bodies.iter().find(|b| b.rigid()) {
+            return refuse(format!(
+                "body '{}' is rigid: rigid bodies and kernel contact are not spread over ranks",
+                body.name
+            ));
+        }
+        if self.bodies.len() > 1 {
+            return refuse(format!(
+                "it has {} bodies: kernel contact between bodies is not spread over ranks",
+                self.bodies.len()
+            ));
+        }
+        let kind = self.discretisation.integration;
+        if kind.variationally_consistent() {
+            return refuse(format!(
+                "{kind:?}: the VC correction's boundary points are not spread over ranks"
+            ));
+        }
+        if self.halo.active() {
+            return refuse("planes of symmetry are not spread over ranks".into());
+        }
+        if self.discretisation.unresolved_basis != crate::shape::UnresolvedBasis::Refuse {
+            return refuse(
+                "unresolved_basis: ConstantBasis is not spread over ranks (its count of nodes \
+                 would include the ghosts)"
+                    .into(),
+            );
+        }
+        if let Some(body) = self.bodies.iter().find(|b| b.nodes.len() < ranks) {
+            return refuse(format!(
+                "body '{}' has {} nodes, fewer than the ranks",
+                body.name,
+                body.nodes.len()
+            ));
+        }
+        Ok(())
+    }
+
+    /// This simulation spread over the ranks of `comm` ([`Self::distributable`] first):
+    /// every rank has set up the same whole simulation; each keeps the nodes of its part of
+    /// a bisection of the deformable nodes and its ghosts, rank 0 a copy of the whole for
+    /// the outputs. Collective.
+    pub fn distribute(mut self, comm: Arc<dyn Comm>) -> Result<Simulation, NotDistributable> {
+        self.distributable(comm.size())?;
+        let n = self.particles.len();
+        let rank = comm.rank();
+        let cost: Vec<f64> = (0..n)
+            .map(|i| {
+                f64::from(u8::from(
+                    !self.bodies[self.particles.body[i] as usize].rigid(),
+                ))
+            })
+            .collect();
+        let partition =
+            Partition::bisect(&self.particles.position, &cost, comm.size(), &SingleProcess);
+        // Rank 0's copy keeps the state, not the rows and operators the first step rebuilds.
+        self.neighbours = NeighbourList::default();
+        self.search = Default::default();
+        self.operator = Default::default();
+        self.force.clear();
+        let template = (rank == 0).then(|| Box::new(self.clone()));
+        let mine: Vec<usize> = (0..n)
+            .filter(|&i| partition.owner(self.particles.position[i]) == rank)
+            .collect();
+        let (mut particles, mut stabilisation) = (Particles::default(), Stabilisation::default());
+        let mut record = Vec::new();
+        for &i in &mine {
+            record.clear();
+            pack(
+                &self.particles,
+                &self.stabilisation,
+                i as u32,
+                i,
+                &mut record,
+            );
+            particles.push_packed(&record[1..]);
+            stabilisation.push_packed(&record[1 + Particles::RECORD..]);
+        }
+        self.domain = Domain {
+            comm,
+            partition,
+            global: mine.iter().map(|&i| i as u32).collect(),
+            owned: vec![true; mine.len()],
+            rows: vec![true; mine.len()],
+            send: Vec::new(),
+            receive: Vec::new(),
+            global_nodes: n,
+            body_start: self.bodies.iter().map(|b| b.nodes.start).collect(),
+            template,
+            totals: None,
+            counters: ParallelCounters::default(),
+        };
+        self.domain.counters.ranks = self.domain.comm.size();
+        self.particles = particles;
+        self.stabilisation = stabilisation;
+        self.set_local_bodies();
+        self.redistribute(false);
+        Ok(self)
+    }
+
+    /// The bodies' ranges of the local nodes (in ascending global index, so each body's
+    /// nodes are consecutive).
+    fn set_local_bodies(&mut self) {
+        let body = &self.particles.body;
+        for (b, range) in self.bodies.iter_mut().enumerate() {
+            let start = body.partition_point(|&x| (x as usize) < b);
+            let end = body.partition_point(|&x| (x as usize) <= b);
+            range.nodes = start..end;
+        }
+    }
+
+    /// The candidate radius of the widest search group: the depth of the first ghost layer.
+    fn ghost_reach(&self) -> f64 {
+        self.search_groups()
+            .iter()
+            .map(|g| candidate_radius(g.radius))
+            .fold(0.0, f64::max)
+    }
+
+    /// At a candidate search: the partition recomputed if it is out of balance (or
+    /// `rebalance`), the owned nodes that left this rank's part sent to their new owners,
+    /// and the ghost layers chosen again, whole. Collective.
+    pub(super) fn redistribute(&mut self, rebalance: bool) {
+        let comm = self.domain.comm.clone();
+        let (size, rank) = (comm.size(), comm.rank());
+        let reach = self.ghost_reach();
+        let p = &self.particles;
+        let owned: Vec<usize> = (0..p.len()).filter(|&i| self.domain.owns(i)).collect();
+        // A node's cost: its row, the work of its shape functions and force.
+        let cost: Vec<f64> = owned
+            .iter()
+            .map(|&i| {
+                if self.bodies[p.body[i] as usize].rigid() {
+                    0.0
+                } else {
+                    (1 + row_length(&self.neighbours, i)) as f64
+                }
+            })
+            .collect();
+        let mine: f64 = cost.iter().sum();
+        let heaviest = comm.max(mine);
+        let mean = comm.sum(mine) / size as f64;
+        let imbalance = if mean > 0.0 { heaviest / mean } else { 1.0 };
+        if rebalance || imbalance > REBALANCE_THRESHOLD {
+            let x: Vec<DVec3> = owned.iter().map(|&i| p.position[i]).collect();
+            self.domain.partition = Partition::bisect(&x, &cost, size, &*comm);
+            self.domain.counters.rebalances += 1;
+        }
+        self.domain.counters.imbalance = imbalance;
+        // Migration: every owned node to the owner of its part.
+        let mut outgoing = vec![Vec::new(); size];
+        let mut kept: Vec<f64> = Vec::new();
+        let mut migrated = 0;
+        for &i in &owned {
+            let to = self.domain.partition.owner(p.position[i]);
+            let out = if to == rank {
+                &mut kept
+            } else {
+                migrated += 1;
+                &mut outgoing[to]
+            };
+            pack(p, &self.stabilisation, self.domain.global[i], i, out);
+        }
+        let record = 1 + Particles::RECORD + self.stabilisation_record();
+        let mut bytes = 8.0 * outgoing.iter().map(Vec::len).sum::<usize>() as f64;
+        let arrived = comm.exchange(outgoing);
+        let mut owned_records: Vec<f64> = kept;
+        for m in &arrived {
+            owned_records.extend_from_slice(m);
+        }
+        // Every rank's box of owned nodes.
+        let (mut lo, mut hi) = (
+            vec![f64::INFINITY; 3 * size],
+            vec![f64::NEG_INFINITY; 3 * size],
+        );
+        for r in owned_records.chunks_exact(record) {
+            for k in 0..3 {
+                lo[3 * rank + k] = lo[3 * rank + k].min(r[1 + k]);
+                hi[3 * rank + k] = hi[3 * rank + k].max(r[1 + k]);
+            }
+        }
+        comm.min_all(&mut lo);
+        comm.max_all(&mut hi);
+        let rank_box = |r: usize| {
+            (
+                DVec3::from_slice(&lo[3 * r..3 * r + 3]),
+                DVec3::from_slice(&hi[3 * r..3 * r + 3]),
+            )
+        };
+        // Ghosts: to each other rank, the owned nodes within two candidate radii of its box.
+        let mut outgoing = vec![Vec::new(); size];
+        let mut sent: Vec<Vec<u32>> = vec![Vec::new(); size];
+        for (r, out) in outgoing.iter_mut().enumerate().filter(|(r, _)| *r != rank) {
+            let (blo, bhi) = rank_box(r);
+            for rec in owned_records.chunks_exact(record) {
+                if box_distance(DVec3::from_slice(&rec[1..4]), blo, bhi) < 2.0 * reach {
+                    out.extend_from_slice(rec);
+                    sent[r].push(rec[0] as u32);
+                }
+            }
+        }
+        bytes += 8.0 * outgoing.iter().map(Vec::len).sum::<usize>() as f64;
+        let ghosts = comm.exchange(outgoing);
+        // The local nodes in ascending global index: (global, owned, first layer, owner, record).
+        let (mlo, mhi) = rank_box(rank);
+        let mut local: Vec<(u32, bool, bool, usize, &[f64])> = owned_records
+            .chunks_exact(record)
+            .map(|rec| (rec[0] as u32, true, true, rank, rec))
+            .collect();
+        for (r, m) in ghosts.iter().enumerate() {
+            for rec in m.chunks_exact(record) {
+                let first = box_distance(DVec3::from_slice(&rec[1..4]), mlo, mhi) < reach;
+                local.push((rec[0] as u32, false, first, r, rec));
+            }
+        }
+        local.sort_unstable_by_key(|l| l.0);
+        let (mut particles, mut stabilisation) = (Particles::default(), Stabilisation::default());
+        let mut receive = vec![Vec::new(); size];
+        for (k, &(_, owned, _, r, rec)) in local.iter().enumerate() {
+            particles.push_packed(&rec[1..]);
+            stabilisation.push_packed(&rec[1 + Particles::RECORD..]);
+            if !owned {
+                receive[r].push(k as u32);
+            }
+        }
+        let global: Vec<u32> = local.iter().map(|l| l.0).collect();
+        let local_index = |g: u32| global.binary_search(&g).expect("an owned node") as u32;
+        // In ascending global index, the order the receiver keeps its ghosts in.
+        self.domain.send = sent
+            .iter_mut()
+            .map(|nodes| {
+                nodes.sort_unstable();
+                nodes.iter().map(|&g| local_index(g)).collect()
+            })
+            .collect();
+        self.domain.owned = local.iter().map(|l| l.1).collect();
+        self.domain.rows = local.iter().map(|l| l.2).collect();
+        self.domain.receive = receive;
+        self.domain.counters.owned = owned_records.len() / record;
+        self.domain.counters.ghosts = local.len() - self.domain.counters.owned;
+        self.domain.counters.migrated += migrated;
+        self.domain.counters.redistributions += 1;
+        self.domain.counters.redistribution_bytes += bytes;
+        self.domain.global = global;
+        self.particles = particles;
+        self.stabilisation = stabilisation;
+        self.set_local_bodies();
+    }
+
+    /// The whole simulation as set up, before it was spread over ranks: itself in a single
+    /// process, rank 0's copy of it on rank 0 (its bodies are the whole bodies, for the
+    /// recorders to open with), and this rank's share on the others.
+    pub fn whole(&self) -> &Simulation {
+        self.domain.template.as_deref().unwrap_or(self)
+    }
+
+    /// Numbers per node in a [`Stabilisation`] record: none unless stabilised.
+    fn stabilisation_record(&self) -> usize {
+        if self.discretisation.integration.stabilised() {
+            Stabilisation::RECORD
+        } else {
+            0
+        }
+    }
+
+    /// The whole simulation as one process would hold it, for the outputs: itself in a
+    /// single process; spread over ranks, on rank 0 the set-up copy filled with every rank's
+    /// owned nodes, the ledger summed over the ranks and the totals of the counters, and
+    /// `None` on the other ranks. Collective.
+    pub fn assembled(&self) -> Option<Cow<'_, Simulation>> {
+        if !self.domain.distributed() {
+            return Some(Cow::Borrowed(self));
+        }
+        let comm = self.domain.comm();
+        let mut mine = Vec::new();
+        for i in (0..self.particles.len()).filter(|&i| self.domain.owns(i)) {
+            pack(
+                &self.particles,
+                &self.stabilisation,
+                self.domain.global[i],
+                i,
+                &mut mine,
+            );
+        }
+        let pairs: usize = (0..self.particles.len())
+            .filter(|&i| self.domain.owns(i))
+            .map(|i| row_length(&self.neighbours, i))
+            .sum();
+        let EnergyLedger {
+            wall,
+            contact,
+            gravity,
+            vc_correction,
+            viscous,
+        } = self.ledger;
+        let c = self.domain.counters;
+        let mut totals = [
+            wall,
+            contact,
+            gravity,
+            vc_correction,
+            viscous,
+            pairs as f64,
+            c.ghosts as f64,
+            c.velocity_bytes,
+            c.redistribution_bytes,
+            c.migrated as f64,
+        ];
+        comm.sum_all(&mut totals);
+        let mut largest = [c.owned as f64, self.constant_basis_nodes_max as f64];
+        comm.max_all(&mut largest);
+        let gathered = comm.gather(mine);
+        let template = self.domain.template.as_ref()?;
+        let record = 1 + Particles::RECORD + self.stabilisation_record();
+        let mut records: Vec<&[f64]> = gathered
+            .iter()
+            .flat_map(|m| m.chunks_exact(record))
+            .collect();
+        records.sort_unstable_by_key(|r| r[0] as u32);
+        let mut view = (**template).clone();
+        let (mut particles, mut stabilisation) = (Particles::default(), Stabilisation::default());
+        for r in records {
+            particles.push_packed(&r[1..]);
+            stabilisation.push_packed(&r[1 + Particles::RECORD..]);
+        }
+        view.particles = particles;
+        view.stabilisation = stabilisation;
+        view.time = self.time;
+        view.step = self.step;
+        view.dt = self.dt;
+        view.ledger = EnergyLedger {
+            wall: totals[0],
+            contact: totals[1],
+            gravity: totals[2],
+            vc_correction: totals[3],
+            viscous: totals[4],
+        };
+        view.stage_times = self.stage_times.clone();
+        view.initial_kinetic = self.initial_kinetic;
+        view.constant_basis_nodes_max = largest[1] as usize;
+        view.search.searches = self.search.searches;
+        view.domain.totals = Some(RankTotals {
+            neighbour_pairs: totals[5] as usize,
+            counters: ParallelCounters {
+                owned: largest[0] as usize,
+                ghosts: totals[6] as usize,
+                velocity_bytes: totals[7],
+                redistribution_bytes: totals[8],
+                migrated: totals[9] as u64,
+                ..c
+            },
+        });
+        Some(Cow::Owned(view))
+    }
+}
+
+/// The length of row `i` of `rows` (0 if it has none yet).
+fn row_length(rows: &NeighbourList, i: usize) -> usize {
+    if i + 1 < rows.offsets.len() {
+        rows.row(i).len()
+    } else {
+        0
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The cuts put the share of the lower ranks' cost below them, and every point has
+    /// exactly one owner, for 2 to 5 parts of a jittered lattice.
+    #[test]
+    fn bisection_balances_the_cost() {
+        let mut x = Vec::new();
+        for i in 0..12 {
+            for j in 0..7 {
+                for k in 0..30 {
+                    let jitter = ((i * 31 + j * 17 + k * 7) % 11) as f64 * 0.01;
+                    x.push(DVec3::new(i as f64 + jitter, j as f64, k as f64 - jitter));
+                }
+            }
+        }
+        let w = vec![1.0; x.len()];
+        for parts in 2..=5 {
+            let partition = Partition::bisect(&x, &w, parts, &SingleProcess);
+            let mut count = vec![0usize; parts];
+            for &p in &x {
+                count[partition.owner(p)] += 1;
+            }
+            let mean = x.len() as f64 / parts as f64;
+            for &c in &count {
+                assert!(
+                    (c as f64 - mean).abs() <= 0.02 * mean + 30.0,
+                    "{parts} parts: {count:?}"
+                );
+            }
+            assert_eq!(count.iter().sum::<usize>(), x.len());
+        }
+        assert_eq!(Partition::whole().owner(DVec3::ONE), 0);
+    }
+
+    /// What cannot be spread over ranks is named, and more ranks than a body's nodes.
+    #[test]
+    fn what_cannot_be_spread_is_named() {
+        let sim = |file: &str, overrides: &[&str]| {
+            let overrides: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
+            let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join(file);
+            Simulation::new(&crate::scenario::load(&path, &overrides).expect("a scenario"))
+        };
+        let bar = sim("scenarios/taylor_bar_coarse.ron", &[]);
+        assert_eq!(bar.distributable(8460), Ok(()));
+        let too_many = bar.distributable(8461).unwrap_err();
+        assert!(
+            too_many.reason.contains("'bar' has 8460 nodes"),
+            "{too_many}"
+        );
+        let vc = sim(
+            "scenarios/taylor_bar_coarse.ron",
+            &["discretisation.integration=VcSnni"],
+        );
+        assert!(vc
+            .distributable(2)
+            .unwrap_err()
+            .reason
+            .contains("VC correction"));
+        let wall = sim("scenarios/taylor_bar_coarse_wall.ron", &[]);
+        assert!(wall.distributable(2).unwrap_err().reason.contains("rigid"));
+        let half = sim(
+            "scenarios/taylor_bar_symmetry.ron",
+            &["bodies[bar].spacing=0.0005"],
+        );
+        assert!(half
+            .distributable(2)
+            .unwrap_err()
+            .reason
+            .contains("symmetry"));
+    }
+
+    #[test]
+    fn box_distance_is_zero_inside_and_euclidean_outside() {
+        let (lo, hi) = (DVec3::ZERO, DVec3::ONE);
+        assert_eq!(box_distance(DVec3::splat(0.5), lo, hi), 0.0);
+        assert_eq!(box_distance(DVec3::new(2.0, 0.5, 0.5), lo, hi), 1.0);
+        assert_eq!(box_distance(DVec3::new(4.0, 5.0, 0.5), lo, hi), 5.0);
+        let empty = (DVec3::INFINITY, DVec3::NEG_INFINITY);
+        assert_eq!(box_distance(DVec3::ZERO, empty.0, empty.1), f64::INFINITY);
+    }
+}

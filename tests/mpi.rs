@@ -1,0 +1,312 @@
+//! Runs spread over MPI ranks (`--features mpi`, docs/parallel.md): `mpirun -np 2` and
+//! `-np 3` give the single process's `history.csv`, the failure of a step on some rank ends
+//! every rank with one message, and what cannot be spread is refused with one message.
+//!
+//! Needs `mpirun` (Open MPI) on the PATH; `.ci/run` installs it and runs these with
+//! `cargo test --release --features mpi --test mpi`.
+#![cfg(feature = "mpi")]
+
+mod common;
+use common::{scratch, slrkpm};
+use std::path::Path;
+use std::process::Command;
+
+/// `slrkpm ARGS` under `mpirun -np RANKS`, with a time limit so that a hang fails the test
+/// instead of stalling it: exit code, stdout, stderr.
+fn mpirun(ranks: usize, args: &[&str]) -> (i32, String, String) {
+    let out = Command::new("mpirun")
+        .args(["--allow-run-as-root", "--oversubscribe", "--timeout", "300"])
+        .args(["-np", &ranks.to_string()])
+        .arg(env!("CARGO_BIN_EXE_slrkpm"))
+        .args(args)
+        .output()
+        .expect("mpirun runs (Open MPI's openmpi-bin)");
+    (
+        out.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+/// The columns and rows of a `history.csv`.
+fn history(dir: &Path) -> (Vec<String>, Vec<Vec<f64>>) {
+    let text = std::fs::read_to_string(dir.join("history.csv")).expect("history.csv");
+    let mut lines = text.lines();
+    let header = lines
+        .next()
+        .expect("a header")
+        .split(',')
+        .map(str::to_string)
+        .collect();
+    let rows = lines
+        .map(|l| l.split(',').map(|v| v.parse().expect("a number")).collect())
+        .collect();
+    (header, rows)
+}
+
+/// The energies booked step by step in each rank's ledger and summed over the ranks at
+/// each output: their sum is in another order than one process's, so their last bits may
+/// differ (docs/parallel.md, "Same results"). Every other column is a function of the
+/// gathered node states, which are the single process's bit for bit.
+const LEDGER_COLUMNS: [&str; 6] = [
+    "wall_J",
+    "contact_J",
+    "gravity_J",
+    "viscous_J",
+    "vc_correction_J",
+    "total_J",
+];
+
+/// The node states of the last checkpoint in `dir`, as text that holds every bit (JSON
+/// prints each `f64` so that it reads back the same).
+fn final_state(dir: &Path) -> (String, String) {
+    let mut files: Vec<_> = std::fs::read_dir(dir)
+        .unwrap()
+        .filter_map(|e| Some(e.ok()?.path()))
+        .filter(|p| p.extension().is_some_and(|x| x == "slrkpm"))
+        .collect();
+    files.sort();
+    let c = slrkpm::checkpoint::read(files.last().expect("a checkpoint")).unwrap();
+    (
+        serde_json::to_string(&c.state.particles).unwrap(),
+        serde_json::to_string(&c.state.stabilisation).unwrap(),
+    )
+}
+
+/// Run `scenario` with `args` to `end` in one process and on each of `ranks`, and compare:
+/// the final node states bit for bit (from a checkpoint at the end time), every column of
+/// `history.csv` within 1e-10 of its largest magnitude and the node-state columns as
+/// printed, and the same printed results.
+fn same_on_ranks(name: &str, scenario: &str, end: &str, args: &[&str], ranks: &[usize]) {
+    let end_time = format!("end_time={end}");
+    let run = |dir: &Path| -> Vec<String> {
+        let mut a = vec!["run", scenario, "--quiet", "--no-mcap", "--threads", "1"];
+        a.extend_from_slice(&["--out", dir.to_str().unwrap(), "--checkpoint-every", end]);
+        a.extend_from_slice(&["--set", &end_time]);
+        a.extend_from_slice(args);
+        a.into_iter().map(str::to_string).collect()
+    };
+    let one = scratch(&format!("mpi_{name}_1"));
+    let args_one = run(&one);
+    let args_one: Vec<&str> = args_one.iter().map(String::as_str).collect();
+    let (code, out_one, err) = slrkpm(&args_one);
+    assert_eq!(code, 0, "{err}");
+    let (header, rows) = history(&one);
+    assert!(rows.len() > 3, "{} rows", rows.len());
+    let (particles, stabilisation) = final_state(&one);
+    for &n in ranks {
+        let dir = scratch(&format!("mpi_{name}_{n}"));
+        let args_n = run(&dir);
+        let args_n: Vec<&str> = args_n.iter().map(String::as_str).collect();
+        let (code, out, err) = mpirun(n, &args_n);
+        assert_eq!(code, 0, "-np {n}: {err}");
+        let (particles_n, stabilisation_n) = final_state(&dir);
+        assert!(particles_n == particles, "-np {n}: the node states differ");
+        assert!(
+            stabilisation_n == stabilisation,
+            "-np {n}: the stress points differ"
+        );
+        let (header_n, rows_n) = history(&dir);
+        assert_eq!(header_n, header);
+        assert_eq!(rows_n.len(), rows.len(), "-np {n}");
+        for (c, column) in header.iter().enumerate() {
+            let scale = rows.iter().map(|r| r[c].abs()).fold(0.0, f64::max);
+            for (a, b) in rows.iter().zip(&rows_n) {
+                let (a, b) = (a[c], b[c]);
+                if LEDGER_COLUMNS.contains(&column.as_str()) {
+                    assert!(
+                        (a - b).abs() <= 1e-10 * scale,
+                        "-np {n}, {column}: {a} against {b}"
+                    );
+                } else {
+                    assert_eq!(
+                        a.to_bits(),
+                        b.to_bits(),
+                        "-np {n}, {column}: {a} against {b}"
+                    );
+                }
+            }
+        }
+        // The printed results after the first line (wall time and rates differ).
+        let results = |s: &str| s.lines().skip(1).map(str::to_string).collect::<Vec<_>>();
+        let (ours, theirs) = (results(&out_one), results(&out));
+        assert_eq!(ours.len(), theirs.len(), "-np {n}: {out}");
+        for (a, b) in ours.iter().zip(&theirs) {
+            if !a.contains("wrote") && !a.contains("energy") {
+                assert_eq!(a, b, "-np {n}");
+            }
+        }
+        let summary: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap())
+                .unwrap();
+        let parallel = &summary["parallel"];
+        assert_eq!(parallel["ranks"], n, "{summary}");
+        assert!(parallel["ghosts"].as_u64().unwrap() > 0, "{summary}");
+        assert!(
+            parallel["velocity_bytes"].as_f64().unwrap() > 0.0,
+            "{summary}"
+        );
+    }
+}
+
+/// The coarse Taylor bar (SNNI, 8,460 nodes, kinematic plane) to 8 µs, through the impact
+/// and the first candidate searches and migrations, on 2 and 3 ranks.
+#[test]
+fn coarse_taylor_bar_snni_is_the_single_process_run() {
+    same_on_ranks(
+        "snni",
+        "scenarios/taylor_bar_coarse.ron",
+        "8e-6",
+        &[],
+        &[2, 3],
+    );
+}
+
+/// The same with NSNI: the stabilisation's stress points travel with their nodes.
+#[test]
+fn coarse_taylor_bar_nsni_is_the_single_process_run() {
+    same_on_ranks(
+        "nsni",
+        "scenarios/taylor_bar_coarse.ron",
+        "4e-6",
+        &["--set", "discretisation.integration=Nsni"],
+        &[2],
+    );
+}
+
+/// A step that fails on one rank ends every rank within the time limit, with the failing
+/// rank's error printed once by rank 0 and a `failed` summary. The failure: the coarse bar
+/// driven at 3 km/s up into a plane at its top face, whose nodes lose their neighbours at
+/// step 15 (as in one process); the bisection puts the top third on rank 2 of 3.
+#[test]
+fn a_step_failed_on_one_rank_ends_every_rank_with_one_message() {
+    let top_plane = [
+        "--set",
+        "boundaries[0].point[2]=0.02346",
+        "--set",
+        "boundaries[0].normal[2]=-1",
+        "--set",
+        "bodies[bar].velocity[2]=3e3",
+    ];
+    let run = |dir: &Path| {
+        let mut a = vec![
+            "run",
+            "scenarios/taylor_bar_coarse.ron",
+            "--quiet",
+            "--no-mcap",
+        ];
+        a.extend_from_slice(&["--threads", "1", "--out", dir.to_str().unwrap()]);
+        a.extend_from_slice(&top_plane);
+        a.into_iter().map(str::to_string).collect::<Vec<_>>()
+    };
+    let one = scratch("mpi_failure_1");
+    let args = run(&one);
+    let (code, _, err_one) = slrkpm(&args.iter().map(String::as_str).collect::<Vec<_>>());
+    assert_ne!(code, 0);
+    let single = err_one
+        .lines()
+        .next()
+        .unwrap()
+        .replace(" (summary so far in", "|");
+    let single = single.split('|').next().unwrap();
+    assert!(single.contains("at step 15"), "{err_one}");
+    let dir = scratch("mpi_failure_3");
+    let args = run(&dir);
+    let (code, _, err) = mpirun(3, &args.iter().map(String::as_str).collect::<Vec<_>>());
+    assert_ne!(code, 0, "{err}");
+    assert_eq!(err.matches("error:").count(), 1, "{err}");
+    assert!(err.contains(&format!("{single} (on rank 2)")), "{err}");
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(summary["status"], "failed", "{summary}");
+}
+
+/// What is not spread over ranks yet, and more ranks than nodes, get one message each.
+#[test]
+fn what_cannot_be_spread_is_refused_once() {
+    let dir = scratch("mpi_refused");
+    for (args, says) in [
+        (
+            vec!["scenarios/taylor_bar_coarse_wall.ron"],
+            "rigid bodies and kernel contact are not spread over ranks",
+        ),
+        (
+            vec![
+                "scenarios/taylor_bar_coarse.ron",
+                "--set",
+                "discretisation.integration=VcNsni",
+            ],
+            "the VC correction's boundary points are not spread over ranks",
+        ),
+    ] {
+        let mut a = vec!["run"];
+        a.extend_from_slice(&args);
+        a.extend_from_slice(&["--quiet", "--no-mcap", "--out", dir.to_str().unwrap()]);
+        let (code, _, err) = mpirun(2, &a);
+        assert_ne!(code, 0, "{err}");
+        assert_eq!(err.matches("error:").count(), 1, "{err}");
+        assert!(err.contains(says), "{err}");
+    }
+    let (code, _, err) = mpirun(2, &["check", "scenarios/taylor_bar_coarse.ron"]);
+    assert_ne!(code, 0);
+    assert_eq!(err.matches("error:").count(), 1, "{err}");
+    assert!(err.contains("runs in one process"), "{err}");
+}
+
+/// A checkpoint written on ranks resumes in one process, and one written by one process
+/// resumes on ranks, each to the state of the uninterrupted single-process run, bit for bit:
+/// runs to 4 µs with a checkpoint every 2 µs, resumed from the first.
+#[test]
+fn checkpoints_move_between_one_process_and_ranks() {
+    let common = [
+        "--quiet",
+        "--no-mcap",
+        "--threads",
+        "1",
+        "--checkpoint-every",
+        "2e-6",
+        "--set",
+        "end_time=4e-6",
+    ];
+    let run = |dir: &Path| {
+        let mut a = vec!["run", "scenarios/taylor_bar_coarse.ron"];
+        a.extend_from_slice(&common);
+        a.extend_from_slice(&["--out", dir.to_str().unwrap()]);
+        a.into_iter().map(str::to_string).collect::<Vec<_>>()
+    };
+    let on = |ranks: usize, args: &[&str]| {
+        if ranks == 1 {
+            slrkpm(args)
+        } else {
+            mpirun(ranks, args)
+        }
+    };
+    let whole = scratch("mpi_resume_whole");
+    let args = run(&whole);
+    let (code, _, err) = slrkpm(&args.iter().map(String::as_str).collect::<Vec<_>>());
+    assert_eq!(code, 0, "{err}");
+    let expected = final_state(&whole);
+    for (first, then) in [(2, 1), (1, 3)] {
+        let dir = scratch(&format!("mpi_resume_{first}_{then}"));
+        let args = run(&dir);
+        let (code, _, err) = on(first, &args.iter().map(String::as_str).collect::<Vec<_>>());
+        assert_eq!(code, 0, "{err}");
+        let mut checkpoints: Vec<_> = std::fs::read_dir(&dir)
+            .unwrap()
+            .filter_map(|e| Some(e.ok()?.path()))
+            .filter(|p| p.extension().is_some_and(|x| x == "slrkpm"))
+            .collect();
+        checkpoints.sort();
+        assert_eq!(checkpoints.len(), 2, "{checkpoints:?}");
+        let resumed = dir.join("resumed");
+        let mut args = vec!["resume", checkpoints[0].to_str().unwrap()];
+        args.extend_from_slice(&common[..6]);
+        args.extend_from_slice(&["--out", resumed.to_str().unwrap()]);
+        let (code, _, err) = on(then, &args);
+        assert_eq!(code, 0, "{err}");
+        assert!(
+            final_state(&resumed) == expected,
+            "-np {first} then -np {then}: the resumed state differs"
+        );
+    }
+}
