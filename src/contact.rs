@@ -418,6 +418,25 @@ impl KernelContact {
         self.rows.pairs()
     }
 
+    /// Contact pairs in node `i`'s row (0 before the first update).
+    pub fn row_pairs(&self, i: usize) -> usize {
+        if i + 1 < self.rows.offsets.len() {
+            self.rows.row(i).len()
+        } else {
+            0
+        }
+    }
+
+    /// Drop the candidates kept with their skin, so that the next update searches afresh:
+    /// after the nodes have been renumbered ([`crate::solver::decomposition`]).
+    pub fn forget_candidates(&mut self) {
+        let searches = self.candidates.searches;
+        self.candidates = ContactCandidates {
+            searches,
+            ..ContactCandidates::default()
+        };
+    }
+
     /// One contact stage over a step of `dt`: pairs and normals in the current
     /// configuration (`rotation[b]` the rotation of rigid body `b` from the scenario's
     /// pose), the contact stresses from the velocities `particles.velocity`, and the contact

@@ -530,7 +530,7 @@ fn summarise(
             .into_iter()
             .map(|(n, s)| (n.to_string(), 1e3 * s / sim.step.max(1) as f64))
             .collect(),
-        contact_pairs: sim.contact.pairs(),
+        contact_pairs: sim.contact_pairs(),
         material_maxima: history
             .iter()
             .fold(MaterialMaxima::default(), |m, r| m.max(r.maxima)),

@@ -57,9 +57,10 @@ const LEDGER_COLUMNS: [&str; 6] = [
     "total_J",
 ];
 
-/// The node states of the last checkpoint in `dir`, as text that holds every bit (JSON
-/// prints each `f64` so that it reads back the same).
-fn final_state(dir: &Path) -> (String, String) {
+/// The node states of the last checkpoint in `dir` (particles, stress points, contact
+/// stresses), as text that holds every bit (JSON prints each `f64` so that it reads back
+/// the same).
+fn final_state(dir: &Path) -> (String, String, String) {
     let mut files: Vec<_> = std::fs::read_dir(dir)
         .unwrap()
         .filter_map(|e| Some(e.ok()?.path()))
@@ -70,6 +71,7 @@ fn final_state(dir: &Path) -> (String, String) {
     (
         serde_json::to_string(&c.state.particles).unwrap(),
         serde_json::to_string(&c.state.stabilisation).unwrap(),
+        serde_json::to_string(&c.state.contact.stress).unwrap(),
     )
 }
 
@@ -93,19 +95,20 @@ fn same_on_ranks(name: &str, scenario: &str, end: &str, args: &[&str], ranks: &[
     assert_eq!(code, 0, "{err}");
     let (header, rows) = history(&one);
     assert!(rows.len() > 3, "{} rows", rows.len());
-    let (particles, stabilisation) = final_state(&one);
+    let (particles, stabilisation, contact) = final_state(&one);
     for &n in ranks {
         let dir = scratch(&format!("mpi_{name}_{n}"));
         let args_n = run(&dir);
         let args_n: Vec<&str> = args_n.iter().map(String::as_str).collect();
         let (code, out, err) = mpirun(n, &args_n);
         assert_eq!(code, 0, "-np {n}: {err}");
-        let (particles_n, stabilisation_n) = final_state(&dir);
+        let (particles_n, stabilisation_n, contact_n) = final_state(&dir);
         assert!(particles_n == particles, "-np {n}: the node states differ");
         assert!(
             stabilisation_n == stabilisation,
             "-np {n}: the stress points differ"
         );
+        assert!(contact_n == contact, "-np {n}: the contact stresses differ");
         let (header_n, rows_n) = history(&dir);
         assert_eq!(header_n, header);
         assert_eq!(rows_n.len(), rows.len(), "-np {n}");
@@ -174,6 +177,38 @@ fn coarse_taylor_bar_nsni_is_the_single_process_run() {
     );
 }
 
+/// The coarse bar on its kernel-contact wall (SNNI, 8,460 bar and 6,912 wall nodes, the wall
+/// a prescribed rigid body) to 8 µs, through the impact, on 2 and 3 ranks.
+#[test]
+fn coarse_wall_is_the_single_process_run() {
+    same_on_ranks(
+        "wall",
+        "scenarios/taylor_bar_coarse_wall.ron",
+        "8e-6",
+        &[],
+        &[2, 3],
+    );
+}
+
+/// A squat bar (radius 7 mm, height 8 mm) on the same wall: its longest extent is across, so
+/// the cuts run through the contact face and the wall's nodes and contact pairs are split
+/// between the ranks. To 8 µs on 2 ranks.
+#[test]
+fn contact_across_ranks_is_the_single_process_run() {
+    same_on_ranks(
+        "disc",
+        "scenarios/taylor_bar_coarse_wall.ron",
+        "8e-6",
+        &[
+            "--set",
+            "bodies[bar].shape.radius=0.007",
+            "--set",
+            "bodies[bar].shape.height=0.008",
+        ],
+        &[2],
+    );
+}
+
 /// A step that fails on one rank ends every rank within the time limit, with the failing
 /// rank's error printed once by rank 0 and a `failed` summary. The failure: the coarse bar
 /// driven at 3 km/s up into a plane at its top face, whose nodes lose their neighbours at
@@ -227,8 +262,8 @@ fn what_cannot_be_spread_is_refused_once() {
     let dir = scratch("mpi_refused");
     for (args, says) in [
         (
-            vec!["scenarios/taylor_bar_coarse_wall.ron"],
-            "rigid bodies and kernel contact are not spread over ranks",
+            vec!["scenarios/penetration_coarse.ron"],
+            "moves as a free rigid body",
         ),
         (
             vec![

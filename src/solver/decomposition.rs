@@ -24,10 +24,11 @@
 use std::borrow::Cow;
 use std::sync::Arc;
 
-use glam::DVec3;
+use glam::{DMat3, DVec3};
 
 use super::{Comm, EnergyLedger, Simulation, SingleProcess, Stabilisation};
-use crate::neighbours::{candidate_radius, NeighbourList};
+use crate::neighbours::{candidate_radius, largest_move_over, NeighbourList, SKIN_FRACTION};
+use crate::particles::Motion;
 use crate::particles::Particles;
 use crate::scatter::TASKS;
 
@@ -82,8 +83,9 @@ impl Partition {
         if parts < 2 {
             return;
         }
+        // The part's extent is its costly nodes' (a rigid wall costs nothing).
         let (mut lo, mut hi) = ([f64::INFINITY; 3], [f64::NEG_INFINITY; 3]);
-        for &i in &members {
+        for &i in members.iter().filter(|&&i| w[i] > 0.0) {
             for k in 0..3 {
                 lo[k] = lo[k].min(x[i][k]);
                 hi[k] = hi[k].max(x[i][k]);
@@ -180,6 +182,8 @@ pub struct ParallelCounters {
 pub struct RankTotals {
     /// Neighbour pairs in the owned nodes' rows.
     pub neighbour_pairs: usize,
+    /// Contact pairs in the owned nodes' contact rows.
+    pub contact_pairs: usize,
     /// Per-rank counters summed over the ranks (the maxima for `owned`, `imbalance`).
     pub counters: ParallelCounters,
 }
@@ -205,6 +209,12 @@ pub struct Domain {
     global_nodes: usize,
     /// Per body, the global index of its first node.
     body_start: Vec<usize>,
+    /// The local nodes' positions at the last redistribution.
+    reference: Vec<DVec3>,
+    /// With kernel contact, how far any two nodes may have come closer since the last
+    /// redistribution before the ghosts must be chosen again (m); 0 without contact, where
+    /// the neighbour search's own skin bounds every pair that matters.
+    margin: f64,
     /// Rank 0's copy of the whole simulation as set up, which [`Simulation::assembled`]
     /// fills with the gathered state for the outputs.
     template: Option<Box<Simulation>>,
@@ -226,6 +236,8 @@ impl Default for Domain {
             receive: Vec::new(),
             global_nodes: 0,
             body_start: Vec::new(),
+            reference: Vec::new(),
+            margin: 0.0,
             template: None,
             totals: None,
             counters: ParallelCounters::default(),
@@ -233,12 +245,33 @@ impl Default for Domain {
     }
 }
 
-/// A node's record as it crosses ranks: its global index, [`Particles::pack_node`] and
-/// [`Stabilisation::pack_node`].
-fn pack(p: &Particles, s: &Stabilisation, global: u32, i: usize, out: &mut Vec<f64>) {
+/// A node's record as it crosses ranks: its global index, [`Particles::pack_node`],
+/// [`Stabilisation::pack_node`] and its contact stress (the friction layer's state, which
+/// the next contact update starts from).
+fn pack(sim: &Simulation, global: u32, i: usize, out: &mut Vec<f64>) {
     out.push(f64::from(global));
-    p.pack_node(i, out);
-    s.pack_node(i, out);
+    sim.particles.pack_node(i, out);
+    sim.stabilisation.pack_node(i, out);
+    let contact = sim.contact.stress.get(i).copied().unwrap_or(DMat3::ZERO);
+    out.extend_from_slice(&contact.to_cols_array());
+}
+
+/// Numbers per node in a [`Simulation`]'s contact record.
+const CONTACT_RECORD: usize = 9;
+
+/// The nodes of `records` (each of [`pack`], in ascending global index) as particles,
+/// stabilisation states and contact stresses.
+fn unpack<'a>(records: impl Iterator<Item = &'a [f64]>) -> (Particles, Stabilisation, Vec<DMat3>) {
+    let (mut particles, mut stabilisation, mut contact) =
+        (Particles::default(), Stabilisation::default(), Vec::new());
+    for r in records {
+        let (node, rest) = r[1..].split_at(Particles::RECORD);
+        let (points, layer) = rest.split_at(rest.len() - CONTACT_RECORD);
+        particles.push_packed(node);
+        stabilisation.push_packed(points);
+        contact.push(DMat3::from_cols_slice(layer));
+    }
+    (particles, stabilisation, contact)
 }
 
 /// The distance from `x` to the box `[lo, hi]` (infinite for an empty box).
@@ -348,16 +381,18 @@ impl Simulation {
     /// or a body with fewer nodes than ranks.
     pub fn distributable(&self, ranks: usize) -> Result<(), NotDistributable> {
         let refuse = |reason: String| Err(NotDistributable { ranks, reason });
-        if let Some(body) = self.bodies.iter().find(|b| b.rigid()) {
+        if let Some(body) = self.bodies.iter().find(|b| b.motion == Motion::Rigid) {
             return refuse(format!(
-                "body '{}' is rigid: rigid bodies and kernel contact are not spread over ranks",
+                "body '{}' moves as a free rigid body: the sums of its forces over its nodes \
+                 are not spread over ranks (prescribed rigid bodies are)",
                 body.name
             ));
         }
-        if self.bodies.len() > 1 {
+        let deformable = self.bodies.iter().filter(|b| !b.rigid()).count();
+        if deformable > 1 {
             return refuse(format!(
-                "it has {} bodies: kernel contact between bodies is not spread over ranks",
-                self.bodies.len()
+                "it has {deformable} deformable bodies: kernel contact between deformable \
+                 bodies is not spread over ranks (against prescribed rigid bodies it is)"
             ));
         }
         let kind = self.discretisation.integration;
@@ -412,20 +447,17 @@ impl Simulation {
         let mine: Vec<usize> = (0..n)
             .filter(|&i| partition.owner(self.particles.position[i]) == rank)
             .collect();
-        let (mut particles, mut stabilisation) = (Particles::default(), Stabilisation::default());
-        let mut record = Vec::new();
+        let mut records = Vec::new();
         for &i in &mine {
-            record.clear();
-            pack(
-                &self.particles,
-                &self.stabilisation,
-                i as u32,
-                i,
-                &mut record,
-            );
-            particles.push_packed(&record[1..]);
-            stabilisation.push_packed(&record[1 + Particles::RECORD..]);
+            pack(&self, i as u32, i, &mut records);
         }
+        let length = self.record_length();
+        let (particles, stabilisation, contact) = unpack(records.chunks_exact(length));
+        let margin = if self.in_contact() {
+            SKIN_FRACTION * self.contact_radius()
+        } else {
+            0.0
+        };
         self.domain = Domain {
             comm,
             partition,
@@ -436,6 +468,8 @@ impl Simulation {
             receive: Vec::new(),
             global_nodes: n,
             body_start: self.bodies.iter().map(|b| b.nodes.start).collect(),
+            reference: Vec::new(),
+            margin,
             template,
             totals: None,
             counters: ParallelCounters::default(),
@@ -443,6 +477,7 @@ impl Simulation {
         self.domain.counters.ranks = self.domain.comm.size();
         self.particles = particles;
         self.stabilisation = stabilisation;
+        self.contact.stress = contact;
         self.set_local_bodies();
         self.redistribute(false);
         Ok(self)
@@ -459,12 +494,58 @@ impl Simulation {
         }
     }
 
-    /// The candidate radius of the widest search group: the depth of the first ghost layer.
-    fn ghost_reach(&self) -> f64 {
-        self.search_groups()
+    /// Whether the bodies meet through kernel contact (more than one body).
+    fn in_contact(&self) -> bool {
+        self.bodies.len() > 1
+    }
+
+    /// The largest kernel radius of the contact pairs (m).
+    fn contact_radius(&self) -> f64 {
+        self.bodies
+            .iter()
+            .map(|b| b.kernel.radius)
+            .fold(0.0, f64::max)
+    }
+
+    /// The depths of the two ghost layers (collective). The first holds every node whose
+    /// row, stress or contact state an owned node's force reads before the next
+    /// redistribution: the nodes within the candidate radius `r_c` of the widest search group
+    /// and, with kernel contact, those within two contact radii (a contact partner and the
+    /// nodes of its own contact row, whose volumes and dilatations it reads) plus the margin
+    /// the nodes may close by. The second adds `r_c`: the rows of the first.
+    fn ghost_depths(&self) -> (f64, f64) {
+        let r_c = self
+            .search_groups()
             .iter()
             .map(|g| candidate_radius(g.radius))
-            .fold(0.0, f64::max)
+            .fold(0.0, f64::max);
+        let contact = if self.in_contact() {
+            2.0 * self.contact_radius() + self.domain.margin
+        } else {
+            0.0
+        };
+        let first = r_c.max(contact);
+        (first, first + r_c)
+    }
+
+    /// Whether some two nodes may have come closer by more than the margin since the last
+    /// redistribution (collective; never without kernel contact).
+    pub(super) fn ghosts_stale(&self) -> bool {
+        if self.domain.margin == 0.0 || !self.domain.distributed() {
+            return false;
+        }
+        let moved = largest_move_over(
+            &self.particles.position,
+            &self.domain.reference,
+            [false; 3],
+            self.domain.comm(),
+        );
+        2.0 * moved >= self.domain.margin
+    }
+
+    /// Numbers per node in a record of [`pack`].
+    fn record_length(&self) -> usize {
+        1 + Particles::RECORD + self.stabilisation_record() + CONTACT_RECORD
     }
 
     /// At a candidate search: the partition recomputed if it is out of balance (or
@@ -473,7 +554,7 @@ impl Simulation {
     pub(super) fn redistribute(&mut self, rebalance: bool) {
         let comm = self.domain.comm.clone();
         let (size, rank) = (comm.size(), comm.rank());
-        let reach = self.ghost_reach();
+        let (first_layer, reach) = self.ghost_depths();
         let p = &self.particles;
         let owned: Vec<usize> = (0..p.len()).filter(|&i| self.domain.owns(i)).collect();
         // A node's cost: its row, the work of its shape functions and force.
@@ -509,9 +590,9 @@ impl Simulation {
                 migrated += 1;
                 &mut outgoing[to]
             };
-            pack(p, &self.stabilisation, self.domain.global[i], i, out);
+            pack(self, self.domain.global[i], i, out);
         }
-        let record = 1 + Particles::RECORD + self.stabilisation_record();
+        let record = self.record_length();
         let mut bytes = 8.0 * outgoing.iter().map(Vec::len).sum::<usize>() as f64;
         let arrived = comm.exchange(outgoing);
         let mut owned_records: Vec<f64> = kept;
@@ -537,13 +618,13 @@ impl Simulation {
                 DVec3::from_slice(&hi[3 * r..3 * r + 3]),
             )
         };
-        // Ghosts: to each other rank, the owned nodes within two candidate radii of its box.
+        // Ghosts: to each other rank, the owned nodes within the second layer's depth of its box.
         let mut outgoing = vec![Vec::new(); size];
         let mut sent: Vec<Vec<u32>> = vec![Vec::new(); size];
         for (r, out) in outgoing.iter_mut().enumerate().filter(|(r, _)| *r != rank) {
             let (blo, bhi) = rank_box(r);
             for rec in owned_records.chunks_exact(record) {
-                if box_distance(DVec3::from_slice(&rec[1..4]), blo, bhi) < 2.0 * reach {
+                if box_distance(DVec3::from_slice(&rec[1..4]), blo, bhi) < reach {
                     out.extend_from_slice(rec);
                     sent[r].push(rec[0] as u32);
                 }
@@ -559,16 +640,14 @@ impl Simulation {
             .collect();
         for (r, m) in ghosts.iter().enumerate() {
             for rec in m.chunks_exact(record) {
-                let first = box_distance(DVec3::from_slice(&rec[1..4]), mlo, mhi) < reach;
+                let first = box_distance(DVec3::from_slice(&rec[1..4]), mlo, mhi) < first_layer;
                 local.push((rec[0] as u32, false, first, r, rec));
             }
         }
         local.sort_unstable_by_key(|l| l.0);
-        let (mut particles, mut stabilisation) = (Particles::default(), Stabilisation::default());
+        let (particles, stabilisation, contact) = unpack(local.iter().map(|l| l.4));
         let mut receive = vec![Vec::new(); size];
-        for (k, &(_, owned, _, r, rec)) in local.iter().enumerate() {
-            particles.push_packed(&rec[1..]);
-            stabilisation.push_packed(&rec[1 + Particles::RECORD..]);
+        for (k, &(_, owned, _, r, _)) in local.iter().enumerate() {
             if !owned {
                 receive[r].push(k as u32);
             }
@@ -592,8 +671,11 @@ impl Simulation {
         self.domain.counters.redistributions += 1;
         self.domain.counters.redistribution_bytes += bytes;
         self.domain.global = global;
+        self.domain.reference = particles.position.clone();
         self.particles = particles;
         self.stabilisation = stabilisation;
+        self.contact.stress = contact;
+        self.contact.forget_candidates();
         self.set_local_bodies();
     }
 
@@ -624,18 +706,11 @@ impl Simulation {
         let comm = self.domain.comm();
         let mut mine = Vec::new();
         for i in (0..self.particles.len()).filter(|&i| self.domain.owns(i)) {
-            pack(
-                &self.particles,
-                &self.stabilisation,
-                self.domain.global[i],
-                i,
-                &mut mine,
-            );
+            pack(self, self.domain.global[i], i, &mut mine);
         }
-        let pairs: usize = (0..self.particles.len())
-            .filter(|&i| self.domain.owns(i))
-            .map(|i| row_length(&self.neighbours, i))
-            .sum();
+        let owned = || (0..self.particles.len()).filter(|&i| self.domain.owns(i));
+        let pairs: usize = owned().map(|i| row_length(&self.neighbours, i)).sum();
+        let contact_pairs: usize = owned().map(|i| self.contact.row_pairs(i)).sum();
         let EnergyLedger {
             wall,
             contact,
@@ -655,26 +730,24 @@ impl Simulation {
             c.velocity_bytes,
             c.redistribution_bytes,
             c.migrated as f64,
+            contact_pairs as f64,
         ];
         comm.sum_all(&mut totals);
         let mut largest = [c.owned as f64, self.constant_basis_nodes_max as f64];
         comm.max_all(&mut largest);
         let gathered = comm.gather(mine);
         let template = self.domain.template.as_ref()?;
-        let record = 1 + Particles::RECORD + self.stabilisation_record();
+        let record = self.record_length();
         let mut records: Vec<&[f64]> = gathered
             .iter()
             .flat_map(|m| m.chunks_exact(record))
             .collect();
         records.sort_unstable_by_key(|r| r[0] as u32);
         let mut view = (**template).clone();
-        let (mut particles, mut stabilisation) = (Particles::default(), Stabilisation::default());
-        for r in records {
-            particles.push_packed(&r[1..]);
-            stabilisation.push_packed(&r[1 + Particles::RECORD..]);
-        }
+        let (particles, stabilisation, contact) = unpack(records.into_iter());
         view.particles = particles;
         view.stabilisation = stabilisation;
+        view.contact.stress = contact;
         view.time = self.time;
         view.step = self.step;
         view.dt = self.dt;
@@ -691,6 +764,7 @@ impl Simulation {
         view.search.searches = self.search.searches;
         view.domain.totals = Some(RankTotals {
             neighbour_pairs: totals[5] as usize,
+            contact_pairs: totals[10] as usize,
             counters: ParallelCounters {
                 owned: largest[0] as usize,
                 ghosts: totals[6] as usize,
@@ -774,7 +848,13 @@ mod tests {
             .reason
             .contains("VC correction"));
         let wall = sim("scenarios/taylor_bar_coarse_wall.ron", &[]);
-        assert!(wall.distributable(2).unwrap_err().reason.contains("rigid"));
+        assert_eq!(wall.distributable(2), Ok(()));
+        let rod = sim("scenarios/penetration_coarse.ron", &[]);
+        assert!(rod
+            .distributable(2)
+            .unwrap_err()
+            .reason
+            .contains("free rigid body"));
         let half = sim(
             "scenarios/taylor_bar_symmetry.ron",
             &["bodies[bar].spacing=0.0005"],

@@ -348,6 +348,15 @@ impl Simulation {
         self.operator.constant_basis_nodes
     }
 
+    /// Contact pairs of the last contact stage (of the owned nodes' rows, over all ranks, in
+    /// an assembled simulation).
+    pub fn contact_pairs(&self) -> usize {
+        match self.domain.totals {
+            Some(totals) => totals.contact_pairs,
+            None => self.contact.pairs(),
+        }
+    }
+
     /// Cell-list candidate searches so far (the other steps filter the candidates).
     pub fn neighbour_searches(&self) -> u64 {
         self.search.searches

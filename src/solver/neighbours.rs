@@ -23,6 +23,8 @@ impl Simulation {
         let stale = self
             .search
             .stale(&self.particles.position, &groups, self.domain.comm());
+        // With kernel contact, bodies close in on each other without using up the skin.
+        let stale = self.ghosts_stale() || stale;
         if stale && self.domain.distributed() {
             self.redistribute(false);
             groups = self.search_groups();
