@@ -136,7 +136,19 @@ struct Outputs {
 static RANK: AtomicUsize = AtomicUsize::new(0);
 
 fn main() -> ExitCode {
-    let cli = Cli::parse();
+    if let Some(launch) = ParallelLaunch::from_env() {
+        RANK.store(launch.rank as usize, Ordering::Relaxed);
+    }
+    // A usage error (or --help) is printed by rank 0 only.
+    let cli = match Cli::try_parse() {
+        Ok(cli) => cli,
+        Err(e) => {
+            if RANK.load(Ordering::Relaxed) == 0 {
+                let _ = e.print();
+            }
+            return ExitCode::from(e.exit_code() as u8);
+        }
+    };
     let ranks = match Ranks::start() {
         Ok(ranks) => ranks,
         Err(e) => {
@@ -220,6 +232,33 @@ impl Ranks {
         self.comm.as_ref().is_none_or(|c| c.rank() == 0)
     }
 
+    /// `result` of a step every rank takes on its own before the ranks share the work (the
+    /// set-up: reading files, the memory check of its host), made the same on every rank:
+    /// if it failed on any rank, it fails on all, and rank 0 reports the lowest failing
+    /// rank's error. Collective; `result` itself in a single process.
+    fn agreed<T>(&self, result: anyhow::Result<T>) -> anyhow::Result<T> {
+        let Some(comm) = &self.comm else {
+            return result;
+        };
+        if !comm.any(result.is_err()) {
+            return result;
+        }
+        let text: Vec<f64> = match &result {
+            Err(e) => format!("{e:#}").bytes().map(f64::from).collect(),
+            Ok(_) => Vec::new(),
+        };
+        let reports = comm.gather(text);
+        let value = result?;
+        drop(value);
+        let (rank, message) = reports
+            .iter()
+            .enumerate()
+            .find(|(_, m)| !m.is_empty())
+            .map(|(r, m)| (r, m.iter().map(|&b| b as u8).collect::<Vec<u8>>()))
+            .unwrap_or_default();
+        anyhow::bail!("{} (on rank {rank})", String::from_utf8_lossy(&message))
+    }
+
     /// `sim` spread over the ranks, or itself in a single process.
     fn distribute(&self, sim: Simulation) -> anyhow::Result<Simulation> {
         match &self.comm {
@@ -251,8 +290,10 @@ fn real_main(cli: Cli, ranks: &Ranks) -> anyhow::Result<ExitCode> {
             let text = scenario::read_text(&file)?;
             let label = file.display().to_string();
             let scenario = scenario::parse_str(&text, &label, &overrides)?;
-            let sim =
-                ranks.distribute(prepare(&label, &scenario, outputs.force, !outputs.no_mcap)?)?;
+            let sim = ranks.agreed(
+                prepare(&label, &scenario, outputs.force, !outputs.no_mcap).map_err(Into::into),
+            )?;
+            let sim = ranks.distribute(sim)?;
             let out = outputs
                 .out
                 .clone()
@@ -270,8 +311,8 @@ fn real_main(cli: Cli, ranks: &Ranks) -> anyhow::Result<ExitCode> {
             outputs,
         } => {
             set_threads(outputs.threads)?;
-            let saved = checkpoint::read(&path)?;
-            if saved.commit != COMMIT || saved.program_version != VERSION {
+            let saved = ranks.agreed(checkpoint::read(&path).map_err(Into::into))?;
+            if ranks.root() && (saved.commit != COMMIT || saved.program_version != VERSION) {
                 eprintln!(
                     "warning: {} was written by slrkpm {} ({}), this is {VERSION} ({COMMIT}): \
                      the resumed run is bitwise the uninterrupted one only with the same \
@@ -296,7 +337,10 @@ fn real_main(cli: Cli, ranks: &Ranks) -> anyhow::Result<ExitCode> {
             source.overrides.extend(overrides);
             let scenario = scenario::parse_str(&source.text, &source.file, &source.overrides)
                 .with_context(|| format!("{}: the scenario it holds", path.display()))?;
-            let mut sim = prepare(&source.file, &scenario, outputs.force, !outputs.no_mcap)?;
+            let mut sim = ranks.agreed(
+                prepare(&source.file, &scenario, outputs.force, !outputs.no_mcap)
+                    .map_err(Into::into),
+            )?;
             let step = saved.state.step;
             sim.restore(saved.state)
                 .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;

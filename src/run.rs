@@ -507,7 +507,7 @@ fn summarise(
             .collect(),
         mean_neighbours: sim.neighbour_pairs() as f64 / sim.nodes().max(1) as f64,
         neighbour_searches: sim.neighbour_searches(),
-        contact_searches: sim.contact.searches(),
+        contact_searches: sim.contact_searches(),
         metrics: sim
             .bodies
             .iter()

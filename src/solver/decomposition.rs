@@ -184,6 +184,8 @@ pub struct RankTotals {
     pub neighbour_pairs: usize,
     /// Contact pairs in the owned nodes' contact rows.
     pub contact_pairs: usize,
+    /// Rank 0's contact candidate searches (each rank searches its own nodes).
+    pub contact_searches: u64,
     /// Per-rank counters summed over the ranks (the maxima for `owned`, `imbalance`).
     pub counters: ParallelCounters,
 }
@@ -340,7 +342,8 @@ impl Domain {
     /// then gives the ghosts their owners' positions bit for bit (the same `x + dt v`), and
     /// the velocity update keeps their velocity before it, as their owners do.
     pub fn exchange_velocities(&mut self, p: &mut Particles) {
-        if self.global.is_empty() {
+        // A rank left with no nodes still takes part.
+        if !self.distributed() {
             return;
         }
         let outgoing: Vec<Vec<f64>> = self
@@ -411,7 +414,11 @@ impl Simulation {
                     .into(),
             );
         }
-        if let Some(body) = self.bodies.iter().find(|b| b.nodes.len() < ranks) {
+        if let Some(body) = self
+            .bodies
+            .iter()
+            .find(|b| !b.rigid() && b.nodes.len() < ranks)
+        {
             return refuse(format!(
                 "body '{}' has {} nodes, fewer than the ranks",
                 body.name,
@@ -511,8 +518,10 @@ impl Simulation {
     /// row, stress or contact state an owned node's force reads before the next
     /// redistribution: the nodes within the candidate radius `r_c` of the widest search group
     /// and, with kernel contact, those within two contact radii (a contact partner and the
-    /// nodes of its own contact row, whose volumes and dilatations it reads) plus the margin
-    /// the nodes may close by. The second adds `r_c`: the rows of the first.
+    /// nodes of its own contact row, whose volumes and dilatations it reads), each widened
+    /// by the margin the nodes may close by (the partner's contact stress carries the
+    /// history of its rows since the redistribution). The second adds `r_c`: the rows of
+    /// the first.
     fn ghost_depths(&self) -> (f64, f64) {
         let r_c = self
             .search_groups()
@@ -520,7 +529,7 @@ impl Simulation {
             .map(|g| candidate_radius(g.radius))
             .fold(0.0, f64::max);
         let contact = if self.in_contact() {
-            2.0 * self.contact_radius() + self.domain.margin
+            2.0 * (self.contact_radius() + self.domain.margin)
         } else {
             0.0
         };
@@ -557,20 +566,28 @@ impl Simulation {
         let (first_layer, reach) = self.ghost_depths();
         let p = &self.particles;
         let owned: Vec<usize> = (0..p.len()).filter(|&i| self.domain.owns(i)).collect();
-        // A node's cost: its row, the work of its shape functions and force.
+        // A node's cost: its neighbour row (the work of its shape functions, stress and
+        // force) and one more for a deformable node, and its contact row. A rigid node away
+        // from contact costs nothing and does not widen its part (Partition::bisect).
         let cost: Vec<f64> = owned
             .iter()
             .map(|&i| {
-                if self.bodies[p.body[i] as usize].rigid() {
-                    0.0
+                let own = if self.bodies[p.body[i] as usize].rigid() {
+                    0
                 } else {
-                    (1 + row_length(&self.neighbours, i)) as f64
-                }
+                    1 + row_length(&self.neighbours, i)
+                };
+                (own + self.contact.row_pairs(i)) as f64
             })
             .collect();
-        let mine: f64 = cost.iter().sum();
-        let heaviest = comm.max(mine);
-        let mean = comm.sum(mine) / size as f64;
+        // The balance the present partition would give once the nodes have moved to it.
+        let mut load = vec![0.0; size];
+        for (&i, &c) in owned.iter().zip(&cost) {
+            load[self.domain.partition.owner(p.position[i])] += c;
+        }
+        comm.sum_all(&mut load);
+        let mean = load.iter().sum::<f64>() / size as f64;
+        let heaviest = load.iter().fold(0.0, |a: f64, &b| a.max(b));
         let imbalance = if mean > 0.0 { heaviest / mean } else { 1.0 };
         if rebalance || imbalance > REBALANCE_THRESHOLD {
             let x: Vec<DVec3> = owned.iter().map(|&i| p.position[i]).collect();
@@ -621,10 +638,20 @@ impl Simulation {
         // Ghosts: to each other rank, the owned nodes within the second layer's depth of its box.
         let mut outgoing = vec![Vec::new(); size];
         let mut sent: Vec<Vec<u32>> = vec![Vec::new(); size];
+        // Every rank holds each rigid body's first node: its pose is anchored there
+        // (`crate::contact`), and the same anchor gives every rank the same normals.
+        let anchors: Vec<u32> = self
+            .bodies
+            .iter()
+            .zip(&self.domain.body_start)
+            .filter(|(b, _)| b.rigid())
+            .map(|(_, &start)| start as u32)
+            .collect();
         for (r, out) in outgoing.iter_mut().enumerate().filter(|(r, _)| *r != rank) {
             let (blo, bhi) = rank_box(r);
             for rec in owned_records.chunks_exact(record) {
-                if box_distance(DVec3::from_slice(&rec[1..4]), blo, bhi) < reach {
+                let near = box_distance(DVec3::from_slice(&rec[1..4]), blo, bhi) < reach;
+                if near || anchors.contains(&(rec[0] as u32)) {
                     out.extend_from_slice(rec);
                     sent[r].push(rec[0] as u32);
                 }
@@ -765,6 +792,7 @@ impl Simulation {
         view.domain.totals = Some(RankTotals {
             neighbour_pairs: totals[5] as usize,
             contact_pairs: totals[10] as usize,
+            contact_searches: self.contact.searches(),
             counters: ParallelCounters {
                 owned: largest[0] as usize,
                 ghosts: totals[6] as usize,

@@ -123,6 +123,20 @@ pub enum StepError {
     },
 }
 
+impl StepError {
+    /// The global index of the node the error names, if it names one.
+    pub fn node(&self) -> Option<usize> {
+        match *self {
+            StepError::NonFinite { node, .. }
+            | StepError::Shape { node, .. }
+            | StepError::Material { node, .. }
+            | StepError::Runaway { node, .. }
+            | StepError::TimeStepCollapse { node, .. } => Some(node),
+            StepError::OnRank { .. } => None,
+        }
+    }
+}
+
 /// The part of a node's state that [`StepError::NonFinite`] found bad.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum StateField {

@@ -246,9 +246,12 @@ impl Simulation {
     }
 
     /// `result` of a stage, made the same on every rank: if any rank failed, every rank
-    /// returns an error, rank 0 the failing rank's own (the lowest failing rank's if
-    /// several did), so that no rank goes on to wait in an exchange the others never make.
-    /// Collective; `result` itself in a single process.
+    /// returns an error, so that no rank goes on to wait in an exchange the others never
+    /// make. Rank 0's is the error of the failing node with the lowest global index, as one
+    /// process would report it (an owned node's failure is found by its owner, and by the
+    /// ranks that hold it as a ghost of the first layer, from the same inputs): its own, or
+    /// another rank's as [`StepError::OnRank`]. Collective; `result` itself in a single
+    /// process.
     fn agree(&self, result: Result<(), StepError>) -> Result<(), StepError> {
         if !self.domain.distributed() {
             return result;
@@ -257,19 +260,33 @@ impl Simulation {
         if !comm.any(result.is_err()) {
             return Ok(());
         }
-        let text: Vec<f64> = match &result {
-            Err(e) => e.to_string().bytes().map(f64::from).collect(),
+        // Each failing rank sends the global node its error names (or -1) and its text.
+        let report: Vec<f64> = match &result {
+            Err(e) => std::iter::once(e.node().map_or(-1.0, |n| n as f64))
+                .chain(e.to_string().bytes().map(f64::from))
+                .collect(),
             Ok(()) => Vec::new(),
         };
-        let messages = comm.gather(text);
-        result?;
-        let (rank, message) = messages
+        let reports = comm.gather(report);
+        let first = reports
             .iter()
             .enumerate()
-            .find(|(_, m)| !m.is_empty())
-            .map(|(r, m)| (r, m.iter().map(|&b| b as u8 as char).collect()))
-            .unwrap_or((0, String::new()));
-        Err(StepError::OnRank { rank, message })
+            .filter(|(_, r)| !r.is_empty())
+            .min_by(|(_, a), (_, b)| a[0].total_cmp(&b[0]));
+        match (result, first) {
+            (Err(e), Some((0, _))) => Err(e),
+            (_, Some((rank, r))) => {
+                let bytes: Vec<u8> = r[1..].iter().map(|&b| b as u8).collect();
+                let message = String::from_utf8_lossy(&bytes).into_owned();
+                Err(StepError::OnRank { rank, message })
+            }
+            // Not rank 0: it reports.
+            (Err(e), None) => Err(e),
+            (Ok(()), None) => Err(StepError::OnRank {
+                rank: 0,
+                message: String::new(),
+            }),
+        }
     }
 
     /// This rank's share of the nodes.
@@ -354,6 +371,14 @@ impl Simulation {
         match self.domain.totals {
             Some(totals) => totals.contact_pairs,
             None => self.contact.pairs(),
+        }
+    }
+
+    /// Contact candidate searches so far (rank 0's, in an assembled simulation).
+    pub fn contact_searches(&self) -> u64 {
+        match self.domain.totals {
+            Some(totals) => totals.contact_searches,
+            None => self.contact.searches(),
         }
     }
 

@@ -150,6 +150,7 @@ impl Simulation {
     fn time_step_collapse(&self, stable: f64) -> StepError {
         let p = &self.particles;
         let node = (0..p.len())
+            .filter(|&i| self.domain.owns(i))
             .map(|i| (self.node_time_step(i), i))
             .fold((f64::INFINITY, 0), |a, b| if b.0 < a.0 { b } else { a })
             .1;
