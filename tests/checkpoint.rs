@@ -78,23 +78,7 @@ fn row_bits(r: &HistoryRow) -> Vec<u64> {
 
 /// The bits of every field of a node's material state.
 fn state_bits(m: &MaterialState) -> [u64; 6] {
-    let MaterialState {
-        eps_p,
-        plastic_strain_rate,
-        temperature,
-        damage,
-        internal_energy,
-        relative_volume,
-    } = *m;
-    [
-        eps_p,
-        plastic_strain_rate,
-        temperature,
-        damage,
-        internal_energy,
-        relative_volume,
-    ]
-    .map(f64::to_bits)
+    m.to_array().map(f64::to_bits)
 }
 
 /// Assert that `a` and `b` hold bitwise the same positions, velocities, stresses, material

@@ -738,20 +738,10 @@ impl Simulation {
         let owned = || (0..self.particles.len()).filter(|&i| self.domain.owns(i));
         let pairs: usize = owned().map(|i| row_length(&self.neighbours, i)).sum();
         let contact_pairs: usize = owned().map(|i| self.contact.row_pairs(i)).sum();
-        let EnergyLedger {
-            wall,
-            contact,
-            gravity,
-            vc_correction,
-            viscous,
-        } = self.ledger;
         let c = self.domain.counters;
+        let mut ledger = self.ledger.to_array();
+        comm.sum_all(&mut ledger);
         let mut totals = [
-            wall,
-            contact,
-            gravity,
-            vc_correction,
-            viscous,
             pairs as f64,
             c.ghosts as f64,
             c.velocity_bytes,
@@ -778,27 +768,21 @@ impl Simulation {
         view.time = self.time;
         view.step = self.step;
         view.dt = self.dt;
-        view.ledger = EnergyLedger {
-            wall: totals[0],
-            contact: totals[1],
-            gravity: totals[2],
-            vc_correction: totals[3],
-            viscous: totals[4],
-        };
+        view.ledger = EnergyLedger::from_array(ledger);
         view.stage_times = self.stage_times.clone();
         view.initial_kinetic = self.initial_kinetic;
         view.constant_basis_nodes_max = largest[1] as usize;
         view.search.searches = self.search.searches;
         view.domain.totals = Some(RankTotals {
-            neighbour_pairs: totals[5] as usize,
-            contact_pairs: totals[10] as usize,
+            neighbour_pairs: totals[0] as usize,
+            contact_pairs: totals[5] as usize,
             contact_searches: self.contact.searches(),
             counters: ParallelCounters {
                 owned: largest[0] as usize,
-                ghosts: totals[6] as usize,
-                velocity_bytes: totals[7],
-                redistribution_bytes: totals[8],
-                migrated: totals[9] as u64,
+                ghosts: totals[1] as usize,
+                velocity_bytes: totals[2],
+                redistribution_bytes: totals[3],
+                migrated: totals[4] as u64,
                 ..c
             },
         });

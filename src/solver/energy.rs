@@ -19,6 +19,32 @@ pub struct EnergyLedger {
     pub viscous: f64,
 }
 
+impl EnergyLedger {
+    /// Its energies in declaration order (to be summed over ranks,
+    /// [`super::Simulation::assembled`]).
+    pub fn to_array(&self) -> [f64; 5] {
+        let Self {
+            wall,
+            contact,
+            gravity,
+            vc_correction,
+            viscous,
+        } = *self;
+        [wall, contact, gravity, vc_correction, viscous]
+    }
+
+    /// The ledger of [`Self::to_array`]'s numbers.
+    pub fn from_array([wall, contact, gravity, vc_correction, viscous]: [f64; 5]) -> Self {
+        Self {
+            wall,
+            contact,
+            gravity,
+            vc_correction,
+            viscous,
+        }
+    }
+}
+
 /// The energies at the current full step (J), each computed on its own.
 #[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Energies {
