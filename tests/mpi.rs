@@ -209,6 +209,20 @@ fn contact_across_ranks_is_the_single_process_run() {
     );
 }
 
+/// The coarse penetration (a free rigid rod at 600 m/s into an aluminium target) to 10 µs on
+/// 2 and 3 ranks: the rod's force, torque and inertia are summed over its nodes gathered in
+/// global order on every rank.
+#[test]
+fn coarse_penetration_is_the_single_process_run() {
+    same_on_ranks(
+        "penetration",
+        "scenarios/penetration_coarse.ron",
+        "10e-6",
+        &[],
+        &[2, 3],
+    );
+}
+
 /// A step that fails on one rank ends every rank within the time limit, with the failing
 /// rank's error printed once by rank 0 and a `failed` summary. The failure: the coarse bar
 /// driven at 3 km/s up into a plane at its top face, whose nodes lose their neighbours at
@@ -262,8 +276,12 @@ fn what_cannot_be_spread_is_refused_once() {
     let dir = scratch("mpi_refused");
     for (args, says) in [
         (
-            vec!["scenarios/penetration_coarse.ron"],
-            "moves as a free rigid body",
+            vec![
+                "scenarios/taylor_bar_symmetry.ron",
+                "--set",
+                "bodies[bar].spacing=0.0005",
+            ],
+            "planes of symmetry are not spread over ranks",
         ),
         (
             vec![

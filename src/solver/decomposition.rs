@@ -384,13 +384,6 @@ impl Simulation {
     /// or a body with fewer nodes than ranks.
     pub fn distributable(&self, ranks: usize) -> Result<(), NotDistributable> {
         let refuse = |reason: String| Err(NotDistributable { ranks, reason });
-        if let Some(body) = self.bodies.iter().find(|b| b.motion == Motion::Rigid) {
-            return refuse(format!(
-                "body '{}' moves as a free rigid body: the sums of its forces over its nodes \
-                 are not spread over ranks (prescribed rigid bodies are)",
-                body.name
-            ));
-        }
         let deformable = self.bodies.iter().filter(|b| !b.rigid()).count();
         if deformable > 1 {
             return refuse(format!(
@@ -713,6 +706,58 @@ impl Simulation {
         self.domain.template.as_deref().unwrap_or(self)
     }
 
+    /// Spread over ranks, each free rigid body's nodes whole, in global order, gathered
+    /// from every rank: their positions, masses and contact forces (per body; empty for the
+    /// other bodies), for the sums of its force, torque and inertia
+    /// ([`super::RigidBodies::accelerate`]). `None` in a single process or without free
+    /// rigid bodies. Collective.
+    pub(super) fn free_rigid_bodies(&self) -> Option<Vec<(Particles, Vec<DVec3>)>> {
+        let free = |b: &crate::particles::Body| b.motion == Motion::Rigid;
+        if !self.domain.distributed() || !self.bodies.iter().any(free) {
+            return None;
+        }
+        let p = &self.particles;
+        let mut mine = Vec::new();
+        for body in self.bodies.iter().filter(|b| free(b)) {
+            for i in body.nodes.clone().filter(|&i| self.domain.owns(i)) {
+                let f = self.contact.force.get(i).copied().unwrap_or(DVec3::ZERO);
+                mine.push(f64::from(self.domain.global[i]));
+                mine.push(p.mass[i]);
+                mine.extend_from_slice(&p.position[i].to_array());
+                mine.extend_from_slice(&f.to_array());
+            }
+        }
+        let size = self.domain.comm.size();
+        let all = self.domain.comm.exchange(vec![mine; size]);
+        let mut nodes: Vec<&[f64]> = all.iter().flat_map(|m| m.chunks_exact(8)).collect();
+        nodes.sort_unstable_by_key(|r| r[0] as u32);
+        let starts = &self.domain.body_start;
+        Some(
+            self.bodies
+                .iter()
+                .enumerate()
+                .map(|(b, body)| {
+                    let (mut q, mut fc) = (Particles::default(), Vec::new());
+                    if free(body) {
+                        let end = starts
+                            .get(b + 1)
+                            .copied()
+                            .unwrap_or(self.domain.global_nodes);
+                        for r in nodes
+                            .iter()
+                            .filter(|r| (starts[b]..end).contains(&(r[0] as usize)))
+                        {
+                            q.mass.push(r[1]);
+                            q.position.push(DVec3::from_slice(&r[2..5]));
+                            fc.push(DVec3::from_slice(&r[5..8]));
+                        }
+                    }
+                    (q, fc)
+                })
+                .collect(),
+        )
+    }
+
     /// Numbers per node in a [`Stabilisation`] record: none unless stabilised.
     fn stabilisation_record(&self) -> usize {
         if self.discretisation.integration.stabilised() {
@@ -862,11 +907,7 @@ mod tests {
         let wall = sim("scenarios/taylor_bar_coarse_wall.ron", &[]);
         assert_eq!(wall.distributable(2), Ok(()));
         let rod = sim("scenarios/penetration_coarse.ron", &[]);
-        assert!(rod
-            .distributable(2)
-            .unwrap_err()
-            .reason
-            .contains("free rigid body"));
+        assert_eq!(rod.distributable(2), Ok(()));
         let half = sim(
             "scenarios/taylor_bar_symmetry.ron",
             &["bodies[bar].spacing=0.0005"],

@@ -53,6 +53,11 @@ impl RigidBodies {
 
     /// The velocity update of the free rigid bodies over `dt` under the contact forces
     /// `contact` and gravity `g` (module docs): their nodes take the rigid velocity.
+    ///
+    /// `whole(b)` gives the positions, masses and contact forces of all of free body `b`'s
+    /// nodes in their order (spread over ranks, gathered from every rank,
+    /// [`super::decomposition`]); `None` takes them from `p` and `contact`. The sums run
+    /// over them in that order, so every rank, and one process, gets the same bits.
     pub fn accelerate(
         &mut self,
         p: &mut Particles,
@@ -60,26 +65,31 @@ impl RigidBodies {
         contact: &[DVec3],
         g: DVec3,
         dt: f64,
+        whole: Option<&dyn Fn(usize) -> (Particles, Vec<DVec3>)>,
     ) {
         let rigid = self.momentum.iter_mut().zip(self.spin.iter_mut());
-        for (body, (momentum, spin)) in bodies.iter().zip(rigid) {
+        for (b, (body, (momentum, spin))) in bodies.iter().zip(rigid).enumerate() {
             if body.motion != Motion::Rigid {
                 continue;
             }
-            let nodes = body.nodes.clone();
-            let (mass, centre) = centre_of_mass(p, nodes.clone());
+            let gathered = whole.map(|whole| whole(b));
+            let (q, fc, nodes) = match &gathered {
+                Some((q, fc)) => (q, &fc[..], 0..q.len()),
+                None => (&*p, contact, body.nodes.clone()),
+            };
+            let (mass, centre) = centre_of_mass(q, nodes.clone());
             let (mut force, mut torque) = (DVec3::ZERO, DVec3::ZERO);
             for i in nodes.clone() {
-                let f = contact[i] + p.mass[i] * g;
+                let f = fc[i] + q.mass[i] * g;
                 force += f;
-                torque += (p.position[i] - centre).cross(f);
+                torque += (q.position[i] - centre).cross(f);
             }
             momentum.0 += dt * force;
             momentum.1 += dt * torque;
-            let omega = angular_velocity(p, nodes.clone(), centre, momentum.1);
+            let omega = angular_velocity(q, nodes, centre, momentum.1);
             *spin = omega;
             let translation = momentum.0 / mass;
-            for i in nodes {
+            for i in body.nodes.clone() {
                 p.velocity[i] = translation + omega.cross(p.position[i] - centre);
             }
         }
