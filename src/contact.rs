@@ -420,11 +420,7 @@ impl KernelContact {
 
     /// Contact pairs in node `i`'s row (0 before the first update).
     pub fn row_pairs(&self, i: usize) -> usize {
-        if i + 1 < self.rows.offsets.len() {
-            self.rows.row(i).len()
-        } else {
-            0
-        }
+        self.rows.row_len(i)
     }
 
     /// Drop the candidates kept with their skin, so that the next update searches afresh:

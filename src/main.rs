@@ -243,20 +243,15 @@ impl Ranks {
         if !comm.any(result.is_err()) {
             return result;
         }
-        let text: Vec<f64> = match &result {
-            Err(e) => format!("{e:#}").bytes().map(f64::from).collect(),
-            Ok(_) => Vec::new(),
-        };
-        let reports = comm.gather(text);
-        let value = result?;
-        drop(value);
+        let text = result.as_ref().err().map(|e| format!("{e:#}"));
+        let reports = comm.gather_text(text.as_deref().unwrap_or_default());
+        let _ = result?;
         let (rank, message) = reports
-            .iter()
+            .into_iter()
             .enumerate()
             .find(|(_, m)| !m.is_empty())
-            .map(|(r, m)| (r, m.iter().map(|&b| b as u8).collect::<Vec<u8>>()))
             .unwrap_or_default();
-        anyhow::bail!("{} (on rank {rank})", String::from_utf8_lossy(&message))
+        anyhow::bail!("{message} (on rank {rank})")
     }
 
     /// `sim` spread over the ranks, or itself in a single process.

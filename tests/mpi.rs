@@ -7,24 +7,19 @@
 #![cfg(feature = "mpi")]
 
 mod common;
-use common::{scratch, slrkpm};
+use common::{output, scratch, slrkpm};
 use std::path::Path;
 use std::process::Command;
 
 /// `slrkpm ARGS` under `mpirun -np RANKS`, with a time limit so that a hang fails the test
 /// instead of stalling it: exit code, stdout, stderr.
 fn mpirun(ranks: usize, args: &[&str]) -> (i32, String, String) {
-    let out = Command::new("mpirun")
-        .args(["--allow-run-as-root", "--oversubscribe", "--timeout", "300"])
-        .args(["-np", &ranks.to_string()])
-        .arg(env!("CARGO_BIN_EXE_slrkpm"))
-        .args(args)
-        .output()
-        .expect("mpirun runs (Open MPI's openmpi-bin)");
-    (
-        out.status.code().unwrap_or(-1),
-        String::from_utf8_lossy(&out.stdout).into_owned(),
-        String::from_utf8_lossy(&out.stderr).into_owned(),
+    output(
+        Command::new("mpirun")
+            .args(["--allow-run-as-root", "--oversubscribe", "--timeout", "300"])
+            .args(["-np", &ranks.to_string()])
+            .arg(env!("CARGO_BIN_EXE_slrkpm"))
+            .args(args),
     )
 }
 

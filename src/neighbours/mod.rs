@@ -73,6 +73,16 @@ impl NeighbourList {
         &self.indices[self.offsets[i]..self.offsets[i + 1]]
     }
 
+    /// The length of node `i`'s row, 0 for a node past the last row (the rows of a list
+    /// not yet built for the present nodes).
+    pub fn row_len(&self, i: usize) -> usize {
+        if i + 1 < self.offsets.len() {
+            self.offsets[i + 1] - self.offsets[i]
+        } else {
+            0
+        }
+    }
+
     /// Range of node `i`'s row in `indices` (and in every array aligned with it).
     #[inline]
     pub fn row_range(&self, i: usize) -> Range<usize> {

@@ -41,6 +41,17 @@ pub trait Comm: Send + Sync + Debug {
     /// Every rank's `mine`, by rank, on rank 0; empty on the others.
     fn gather(&self, mine: Vec<f64>) -> Vec<Vec<f64>>;
 
+    /// Every rank's text `mine` (empty for none), by rank, on rank 0; empty on the others.
+    fn gather_text(&self, mine: &str) -> Vec<String> {
+        self.gather(mine.bytes().map(f64::from).collect())
+            .iter()
+            .map(|m| {
+                String::from_utf8_lossy(&m.iter().map(|&b| b as u8).collect::<Vec<u8>>())
+                    .into_owned()
+            })
+            .collect()
+    }
+
     /// The smallest of `x` over all ranks.
     fn min(&self, x: f64) -> f64 {
         let mut v = [x];

@@ -388,7 +388,7 @@ impl Simulation {
         if deformable > 1 {
             return refuse(format!(
                 "it has {deformable} deformable bodies: kernel contact between deformable \
-                 bodies is not spread over ranks (against prescribed rigid bodies it is)"
+                 bodies is not spread over ranks (against rigid bodies it is)"
             ));
         }
         let kind = self.discretisation.integration;
@@ -568,7 +568,7 @@ impl Simulation {
                 let own = if self.bodies[p.body[i] as usize].rigid() {
                     0
                 } else {
-                    1 + row_length(&self.neighbours, i)
+                    1 + self.neighbours.row_len(i)
                 };
                 (own + self.contact.row_pairs(i)) as f64
             })
@@ -781,7 +781,7 @@ impl Simulation {
             pack(self, self.domain.global[i], i, &mut mine);
         }
         let owned = || (0..self.particles.len()).filter(|&i| self.domain.owns(i));
-        let pairs: usize = owned().map(|i| row_length(&self.neighbours, i)).sum();
+        let pairs: usize = owned().map(|i| self.neighbours.row_len(i)).sum();
         let contact_pairs: usize = owned().map(|i| self.contact.row_pairs(i)).sum();
         let c = self.domain.counters;
         let mut ledger = self.ledger.to_array();
@@ -832,15 +832,6 @@ impl Simulation {
             },
         });
         Some(Cow::Owned(view))
-    }
-}
-
-/// The length of row `i` of `rows` (0 if it has none yet).
-fn row_length(rows: &NeighbourList, i: usize) -> usize {
-    if i + 1 < rows.offsets.len() {
-        rows.row(i).len()
-    } else {
-        0
     }
 }
 

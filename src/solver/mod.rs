@@ -260,26 +260,26 @@ impl Simulation {
         if !comm.any(result.is_err()) {
             return Ok(());
         }
-        // Each failing rank sends the global node its error names (or -1) and its text.
-        let report: Vec<f64> = match &result {
-            Err(e) => std::iter::once(e.node().map_or(-1.0, |n| n as f64))
-                .chain(e.to_string().bytes().map(f64::from))
-                .collect(),
-            Ok(()) => Vec::new(),
+        // Each failing rank sends the global node its error names (or none) and its text.
+        let report = match &result {
+            Err(e) => format!("{} {e}", e.node().map_or(-1, |n| n as i64)),
+            Ok(()) => String::new(),
         };
-        let reports = comm.gather(report);
+        let reports = comm.gather_text(&report);
         let first = reports
             .iter()
             .enumerate()
-            .filter(|(_, r)| !r.is_empty())
-            .min_by(|(_, a), (_, b)| a[0].total_cmp(&b[0]));
+            .filter_map(|(rank, r)| {
+                let (node, message) = r.split_once(' ')?;
+                Some((node.parse::<i64>().ok()?, rank, message))
+            })
+            .min_by_key(|&(node, rank, _)| (node, rank));
         match (result, first) {
-            (Err(e), Some((0, _))) => Err(e),
-            (_, Some((rank, r))) => {
-                let bytes: Vec<u8> = r[1..].iter().map(|&b| b as u8).collect();
-                let message = String::from_utf8_lossy(&bytes).into_owned();
-                Err(StepError::OnRank { rank, message })
-            }
+            (Err(e), Some((_, 0, _))) => Err(e),
+            (_, Some((_, rank, message))) => Err(StepError::OnRank {
+                rank,
+                message: message.to_string(),
+            }),
             // Not rank 0: it reports.
             (Err(e), None) => Err(e),
             (Ok(()), None) => Err(StepError::OnRank {

@@ -35,18 +35,13 @@ impl Simulation {
             dt,
         );
         let whole = self.free_rigid_bodies();
-        let whole = whole
-            .as_ref()
-            .map(|w| move |b: usize| -> (Particles, Vec<DVec3>) { w[b].clone() });
         self.rigid.accelerate(
             &mut self.particles,
             &self.bodies,
             &self.contact.force,
             self.gravity,
             dt,
-            whole
-                .as_ref()
-                .map(|w| w as &dyn Fn(usize) -> (Particles, Vec<DVec3>)),
+            whole.as_deref(),
         );
         book_external_work(
             &self.particles,

@@ -54,10 +54,11 @@ impl RigidBodies {
     /// The velocity update of the free rigid bodies over `dt` under the contact forces
     /// `contact` and gravity `g` (module docs): their nodes take the rigid velocity.
     ///
-    /// `whole(b)` gives the positions, masses and contact forces of all of free body `b`'s
+    /// `whole[b]` holds the positions, masses and contact forces of all of free body `b`'s
     /// nodes in their order (spread over ranks, gathered from every rank,
-    /// [`super::decomposition`]); `None` takes them from `p` and `contact`. The sums run
-    /// over them in that order, so every rank, and one process, gets the same bits.
+    /// `Simulation::free_rigid_bodies`); `None` takes them from `p` and `contact`.
+    /// The sums run over them in that order, so every rank, and one process, gets the same
+    /// bits.
     pub fn accelerate(
         &mut self,
         p: &mut Particles,
@@ -65,15 +66,14 @@ impl RigidBodies {
         contact: &[DVec3],
         g: DVec3,
         dt: f64,
-        whole: Option<&dyn Fn(usize) -> (Particles, Vec<DVec3>)>,
+        whole: Option<&[(Particles, Vec<DVec3>)]>,
     ) {
         let rigid = self.momentum.iter_mut().zip(self.spin.iter_mut());
         for (b, (body, (momentum, spin))) in bodies.iter().zip(rigid).enumerate() {
             if body.motion != Motion::Rigid {
                 continue;
             }
-            let gathered = whole.map(|whole| whole(b));
-            let (q, fc, nodes) = match &gathered {
+            let (q, fc, nodes) = match whole.map(|whole| &whole[b]) {
                 Some((q, fc)) => (q, &fc[..], 0..q.len()),
                 None => (&*p, contact, body.nodes.clone()),
             };

@@ -5,10 +5,12 @@ use std::process::Command;
 
 /// Run the binary with `args`: exit code, stdout, stderr.
 pub fn slrkpm(args: &[&str]) -> (i32, String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_slrkpm"))
-        .args(args)
-        .output()
-        .expect("the binary runs");
+    output(Command::new(env!("CARGO_BIN_EXE_slrkpm")).args(args))
+}
+
+/// Run `command` to its end: exit code, stdout, stderr.
+pub fn output(command: &mut Command) -> (i32, String, String) {
+    let out = command.output().expect("the command runs");
     (
         out.status.code().unwrap_or(-1),
         String::from_utf8_lossy(&out.stdout).into_owned(),
