@@ -64,12 +64,14 @@ pub enum CheckError {
     Scenario(#[from] ScenarioError),
     /// The run would need more memory than the machine has available.
     #[error(
-        "{file}: bodies[*].spacing: a run would need about {needed_gib:.1} GiB, more than the \
-         {available_gib:.1} GiB available; use a coarser spacing"
+        "{file}: bodies[*].spacing: a run would need about {needed_gib:.1} GiB{place}, more \
+         than the {available_gib:.1} GiB available; use a coarser spacing"
     )]
     Memory {
         /// File (label) concerned.
         file: String,
+        /// Where, spread over ranks: on this host, by how many ranks (empty in one process).
+        place: String,
         /// Estimated need (GiB).
         needed_gib: f64,
         /// `MemAvailable` (GiB).
@@ -99,10 +101,29 @@ pub enum CheckError {
     },
 }
 
+/// Where a run's nodes are held: in one process, or spread over `ranks` MPI ranks of which
+/// `on_host` share this host's memory (docs/parallel.md).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Placement {
+    /// The ranks of the run.
+    pub ranks: usize,
+    /// Those on this host.
+    pub on_host: usize,
+}
+
+impl Placement {
+    /// One process.
+    pub const ONE_PROCESS: Placement = Placement {
+        ranks: 1,
+        on_host: 1,
+    };
+}
+
 /// Refuse, before any particle is generated, a scenario whose run would need more memory than
-/// the machine has available (`MemAvailable` of `/proc/meminfo`, where it can be read).
-pub fn check_memory(file: &str, scenario: &Scenario) -> Result<(), CheckError> {
-    let needed = scenario_memory_bytes(scenario);
+/// the machine has available (`MemAvailable` of `/proc/meminfo`, where it can be read): the
+/// estimate of one rank times the ranks on this host, spread over ranks.
+pub fn check_memory(file: &str, scenario: &Scenario, at: Placement) -> Result<(), CheckError> {
+    let needed = scenario_memory_bytes(scenario, at.ranks) * at.on_host as f64;
     let Some(available) = available_memory_bytes() else {
         return Ok(());
     };
@@ -110,6 +131,11 @@ pub fn check_memory(file: &str, scenario: &Scenario) -> Result<(), CheckError> {
         let gib = (1u64 << 30) as f64;
         return Err(CheckError::Memory {
             file: file.to_string(),
+            place: if at.ranks > 1 {
+                format!(" on this host ({} of its {} ranks)", at.on_host, at.ranks)
+            } else {
+                String::new()
+            },
             needed_gib: needed / gib,
             available_gib: available / gib,
         });
@@ -117,15 +143,15 @@ pub fn check_memory(file: &str, scenario: &Scenario) -> Result<(), CheckError> {
     Ok(())
 }
 
-/// Estimated peak memory of a run of `scenario` (bytes), from the particle count estimates
-/// of its bodies ([`estimated_memory_bytes`]).
-fn scenario_memory_bytes(scenario: &Scenario) -> f64 {
+/// Estimated peak memory of a run of `scenario` on one of `ranks` ranks (bytes), from the
+/// particle count estimates of its bodies ([`estimated_memory_bytes`]).
+fn scenario_memory_bytes(scenario: &Scenario, ranks: usize) -> f64 {
     let bodies: Vec<(f64, f64)> = scenario
         .bodies
         .iter()
         .map(|b| (b.spacing, geometry::estimated_count(&b.shape, b.spacing)))
         .collect();
-    estimated_memory_bytes(&scenario.discretisation, &bodies)
+    estimated_memory_bytes(&scenario.discretisation, &bodies, ranks)
 }
 
 /// `MemAvailable` from `/proc/meminfo` in bytes, if the system reports it.
@@ -256,23 +282,29 @@ fn over(x: f64, bound: f64) -> bool {
     x.is_nan() || x > bound
 }
 
-/// Every check a run needs before it starts: memory, particles, the size of the run
-/// ([`RunSize::exceeded`], skipped if `force`; `mcap` if the run records an MCAP file) and
-/// the initial discretisation. Returns the simulation ready to run.
+/// Every check a run needs before it starts: memory (`at` where the nodes are held),
+/// particles, the size of the run ([`RunSize::exceeded`], skipped if `force`; `mcap` if the
+/// run records an MCAP file) and, in one process, the initial discretisation. Returns the
+/// simulation ready to run; spread over ranks, ready to spread, after which each rank checks
+/// the discretisation of its part ([`check_discretisation`]), so that no rank builds the
+/// rows of the whole.
 pub fn prepare(
     file: &str,
     scenario: &Scenario,
     force: bool,
     mcap: bool,
+    at: Placement,
 ) -> Result<Simulation, CheckError> {
-    check_memory(file, scenario)?;
+    check_memory(file, scenario, at)?;
     let mut sim = Simulation::new(scenario);
     if !force {
         if let Some(e) = RunSize::of(scenario, &sim).exceeded(file, mcap) {
             return Err(e);
         }
     }
-    check_discretisation(file, &mut sim)?;
+    if at.ranks == 1 {
+        check_discretisation(file, &mut sim)?;
+    }
     Ok(sim)
 }
 
@@ -301,7 +333,7 @@ pub fn check_scenario(
     scenario: &Scenario,
     force: bool,
 ) -> Result<CheckReport, CheckError> {
-    let sim = prepare(file, scenario, force, true)?;
+    let sim = prepare(file, scenario, force, true, Placement::ONE_PROCESS)?;
     let size = RunSize::of(scenario, &sim);
     Ok(CheckReport {
         file: file.to_string(),

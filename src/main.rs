@@ -10,7 +10,7 @@ use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::Arc;
 
 use signal_hook::consts::{SIGINT, SIGTERM};
-use slrkpm::check::{self, prepare};
+use slrkpm::check::{self, prepare, Placement};
 use slrkpm::checkpoint::{self, ScenarioSource};
 use slrkpm::plot::plot;
 use slrkpm::record::summary::SummaryRecorder;
@@ -254,6 +254,17 @@ impl Ranks {
         anyhow::bail!("{message} (on rank {rank})")
     }
 
+    /// Where the run's nodes are held.
+    fn placement(&self) -> Placement {
+        match &self.comm {
+            Some(comm) => Placement {
+                ranks: comm.size(),
+                on_host: comm.ranks_on_host(),
+            },
+            None => Placement::ONE_PROCESS,
+        }
+    }
+
     /// `sim` spread over the ranks, or itself in a single process.
     fn distribute(&self, sim: Simulation) -> anyhow::Result<Simulation> {
         match &self.comm {
@@ -285,10 +296,16 @@ fn real_main(cli: Cli, ranks: &Ranks) -> anyhow::Result<ExitCode> {
             let text = scenario::read_text(&file)?;
             let label = file.display().to_string();
             let scenario = scenario::parse_str(&text, &label, &overrides)?;
+            let at = ranks.placement();
             let sim = ranks.agreed(
-                prepare(&label, &scenario, outputs.force, !outputs.no_mcap).map_err(Into::into),
+                prepare(&label, &scenario, outputs.force, !outputs.no_mcap, at).map_err(Into::into),
             )?;
-            let sim = ranks.distribute(sim)?;
+            let mut sim = ranks.distribute(sim)?;
+            if at.ranks > 1 {
+                // Each rank checks the rows of its own part (collective).
+                let checked = check::check_discretisation(&label, &mut sim);
+                ranks.agreed(checked.map_err(Into::into))?;
+            }
             let out = outputs
                 .out
                 .clone()
@@ -333,8 +350,14 @@ fn real_main(cli: Cli, ranks: &Ranks) -> anyhow::Result<ExitCode> {
             let scenario = scenario::parse_str(&source.text, &source.file, &source.overrides)
                 .with_context(|| format!("{}: the scenario it holds", path.display()))?;
             let mut sim = ranks.agreed(
-                prepare(&source.file, &scenario, outputs.force, !outputs.no_mcap)
-                    .map_err(Into::into),
+                prepare(
+                    &source.file,
+                    &scenario,
+                    outputs.force,
+                    !outputs.no_mcap,
+                    ranks.placement(),
+                )
+                .map_err(Into::into),
             )?;
             let step = saved.state.step;
             sim.restore(saved.state)

@@ -383,7 +383,8 @@ fn check_case(file: &Path, overrides: &[String]) -> Outcome {
                     Reached::Simulated
                 })
             } else {
-                check::check_memory(&label, &s).map(|()| Reached::Valid)
+                check::check_memory(&label, &s, check::Placement::ONE_PROCESS)
+                    .map(|()| Reached::Valid)
             }
         });
     match result {

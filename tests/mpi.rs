@@ -53,9 +53,9 @@ const LEDGER_COLUMNS: [&str; 6] = [
 ];
 
 /// The node states of the last checkpoint in `dir` (particles, stress points, contact
-/// stresses), as text that holds every bit (JSON prints each `f64` so that it reads back
-/// the same).
-fn final_state(dir: &Path) -> (String, String, String) {
+/// stresses, VC boundary points), as text that holds every bit (JSON prints each `f64` so
+/// that it reads back the same).
+fn final_state(dir: &Path) -> [String; 4] {
     let mut files: Vec<_> = std::fs::read_dir(dir)
         .unwrap()
         .filter_map(|e| Some(e.ok()?.path()))
@@ -63,11 +63,12 @@ fn final_state(dir: &Path) -> (String, String, String) {
         .collect();
     files.sort();
     let c = slrkpm::checkpoint::read(files.last().expect("a checkpoint")).unwrap();
-    (
+    [
         serde_json::to_string(&c.state.particles).unwrap(),
         serde_json::to_string(&c.state.stabilisation).unwrap(),
         serde_json::to_string(&c.state.contact.stress).unwrap(),
-    )
+        serde_json::to_string(&c.state.facets).unwrap(),
+    ]
 }
 
 /// Run `scenario` with `args` to `end` in one process and on each of `ranks`, and compare:
@@ -90,20 +91,25 @@ fn same_on_ranks(name: &str, scenario: &str, end: &str, args: &[&str], ranks: &[
     assert_eq!(code, 0, "{err}");
     let (header, rows) = history(&one);
     assert!(rows.len() > 3, "{} rows", rows.len());
-    let (particles, stabilisation, contact) = final_state(&one);
+    let expected = final_state(&one);
     for &n in ranks {
         let dir = scratch(&format!("mpi_{name}_{n}"));
         let args_n = run(&dir);
         let args_n: Vec<&str> = args_n.iter().map(String::as_str).collect();
         let (code, out, err) = mpirun(n, &args_n);
         assert_eq!(code, 0, "-np {n}: {err}");
-        let (particles_n, stabilisation_n, contact_n) = final_state(&dir);
-        assert!(particles_n == particles, "-np {n}: the node states differ");
-        assert!(
-            stabilisation_n == stabilisation,
-            "-np {n}: the stress points differ"
-        );
-        assert!(contact_n == contact, "-np {n}: the contact stresses differ");
+        let state = final_state(&dir);
+        for (k, what) in [
+            "node states",
+            "stress points",
+            "contact stresses",
+            "VC boundary points",
+        ]
+        .iter()
+        .enumerate()
+        {
+            assert!(state[k] == expected[k], "-np {n}: the {what} differ");
+        }
         let (header_n, rows_n) = history(&dir);
         assert_eq!(header_n, header);
         assert_eq!(rows_n.len(), rows.len(), "-np {n}");
@@ -172,6 +178,19 @@ fn coarse_taylor_bar_nsni_is_the_single_process_run() {
     );
 }
 
+/// The same with VC-NSNI: the boundary points travel with their nodes, the correction's sums
+/// are cut by global index and the ghosts take their owners' correction `xi`.
+#[test]
+fn coarse_taylor_bar_vc_nsni_is_the_single_process_run() {
+    same_on_ranks(
+        "vc_nsni",
+        "scenarios/taylor_bar_coarse.ron",
+        "4e-6",
+        &["--set", "discretisation.integration=VcNsni"],
+        &[2, 3],
+    );
+}
+
 /// The coarse bar on its kernel-contact wall (SNNI, 8,460 bar and 6,912 wall nodes, the wall
 /// a prescribed rigid body) to 8 µs, through the impact, on 2 and 3 ranks.
 #[test]
@@ -204,6 +223,27 @@ fn contact_across_ranks_is_the_single_process_run() {
     );
 }
 
+/// A squat bar (radius 7 mm, height 8 mm, NSNI) on a plane of symmetry, to 6 µs on 2 and 3
+/// ranks: the cuts run across the plane, so every rank keeps images of its own nodes and of
+/// its ghosts, and folds the images' forces onto its owned nodes.
+#[test]
+fn plane_of_symmetry_across_ranks_is_the_single_process_run() {
+    same_on_ranks(
+        "symmetry",
+        "scenarios/taylor_bar_symmetry.ron",
+        "6e-6",
+        &[
+            "--set",
+            "bodies[bar].spacing=0.0005",
+            "--set",
+            "bodies[bar].shape.radius=0.007",
+            "--set",
+            "bodies[bar].shape.height=0.008",
+        ],
+        &[2, 3],
+    );
+}
+
 /// The coarse penetration (a free rigid rod at 600 m/s into an aluminium target) to 10 µs on
 /// 2 and 3 ranks: the rod's force, torque and inertia are summed over its nodes gathered in
 /// global order on every rank.
@@ -218,10 +258,26 @@ fn coarse_penetration_is_the_single_process_run() {
     );
 }
 
+/// The coarse perforation (the rigid rod at 900 m/s through a free plate, `ConstantBasis` at
+/// the points the plate's torn edge leaves unresolved) to 20 µs on 2 and 3 ranks: the count
+/// of nodes on the constant basis is summed over the owned nodes of the ranks.
+#[test]
+fn coarse_perforation_is_the_single_process_run() {
+    same_on_ranks(
+        "perforation",
+        "scenarios/perforation_coarse.ron",
+        "20e-6",
+        &[],
+        &[2, 3],
+    );
+}
+
 /// A step that fails on one rank ends every rank within the time limit, with the failing
 /// rank's error printed once by rank 0 and a `failed` summary. The failure: the coarse bar
-/// driven at 3 km/s up into a plane at its top face, whose nodes lose their neighbours at
-/// step 15 (as in one process); the bisection puts the top third on rank 2 of 3.
+/// driven at 3 km/s up into a plane at its top face, whose nodes lose their neighbours (at
+/// step 15 under SNNI, 18 under VC-NSNI, as in one process); the bisection puts the top third
+/// on rank 2 of 3. Under VC-NSNI the shape functions fail on rank 2 before the exchange of
+/// the VC correction, which the other ranks would otherwise wait in.
 #[test]
 fn a_step_failed_on_one_rank_ends_every_rank_with_one_message() {
     let top_plane = [
@@ -232,69 +288,69 @@ fn a_step_failed_on_one_rank_ends_every_rank_with_one_message() {
         "--set",
         "bodies[bar].velocity[2]=3e3",
     ];
-    let run = |dir: &Path| {
-        let mut a = vec![
-            "run",
-            "scenarios/taylor_bar_coarse.ron",
-            "--quiet",
-            "--no-mcap",
-        ];
-        a.extend_from_slice(&["--threads", "1", "--out", dir.to_str().unwrap()]);
-        a.extend_from_slice(&top_plane);
-        a.into_iter().map(str::to_string).collect::<Vec<_>>()
-    };
-    let one = scratch("mpi_failure_1");
-    let args = run(&one);
-    let (code, _, err_one) = slrkpm(&args.iter().map(String::as_str).collect::<Vec<_>>());
-    assert_ne!(code, 0);
-    let single = err_one
-        .lines()
-        .next()
-        .unwrap()
-        .replace(" (summary so far in", "|");
-    let single = single.split('|').next().unwrap();
-    assert!(single.contains("at step 15"), "{err_one}");
-    let dir = scratch("mpi_failure_3");
-    let args = run(&dir);
-    let (code, _, err) = mpirun(3, &args.iter().map(String::as_str).collect::<Vec<_>>());
-    assert_ne!(code, 0, "{err}");
-    assert_eq!(err.matches("error:").count(), 1, "{err}");
-    assert!(err.contains(&format!("{single} (on rank 2)")), "{err}");
-    let summary: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
-    assert_eq!(summary["status"], "failed", "{summary}");
+    for (integration, step) in [("Snni", 15), ("VcNsni", 18)] {
+        let scheme = format!("discretisation.integration={integration}");
+        let run = |dir: &Path| {
+            let mut a = vec![
+                "run",
+                "scenarios/taylor_bar_coarse.ron",
+                "--quiet",
+                "--no-mcap",
+            ];
+            a.extend_from_slice(&["--threads", "1", "--out", dir.to_str().unwrap()]);
+            a.extend_from_slice(&top_plane);
+            a.extend_from_slice(&["--set", &scheme]);
+            a.into_iter().map(str::to_string).collect::<Vec<_>>()
+        };
+        let one = scratch(&format!("mpi_failure_{integration}_1"));
+        let args = run(&one);
+        let (code, _, err_one) = slrkpm(&args.iter().map(String::as_str).collect::<Vec<_>>());
+        assert_ne!(code, 0);
+        let single = err_one
+            .lines()
+            .next()
+            .unwrap()
+            .replace(" (summary so far in", "|");
+        let single = single.split('|').next().unwrap();
+        assert!(single.contains(&format!("at step {step}")), "{err_one}");
+        let dir = scratch(&format!("mpi_failure_{integration}_3"));
+        let args = run(&dir);
+        let (code, _, err) = mpirun(3, &args.iter().map(String::as_str).collect::<Vec<_>>());
+        assert_ne!(code, 0, "{integration}: {err}");
+        assert_eq!(err.matches("error:").count(), 1, "{integration}: {err}");
+        assert!(
+            err.contains(&format!("{single} (on rank 2)")),
+            "{integration}: {err}"
+        );
+        let summary: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap())
+                .unwrap();
+        assert_eq!(summary["status"], "failed", "{summary}");
+    }
 }
 
-/// What is not spread over ranks yet, and more ranks than nodes, get one message each.
+/// What is not spread over ranks yet (contact between deformable bodies) and `check` get one
+/// message each.
 #[test]
 fn what_cannot_be_spread_is_refused_once() {
     let dir = scratch("mpi_refused");
-    for (args, says) in [
-        (
-            vec![
-                "scenarios/taylor_bar_symmetry.ron",
-                "--set",
-                "bodies[bar].spacing=0.0005",
-            ],
-            "planes of symmetry are not spread over ranks",
-        ),
-        (
-            vec![
-                "scenarios/taylor_bar_coarse.ron",
-                "--set",
-                "discretisation.integration=VcNsni",
-            ],
-            "the VC correction's boundary points are not spread over ranks",
-        ),
-    ] {
-        let mut a = vec!["run"];
-        a.extend_from_slice(&args);
-        a.extend_from_slice(&["--quiet", "--no-mcap", "--out", dir.to_str().unwrap()]);
-        let (code, _, err) = mpirun(2, &a);
-        assert_ne!(code, 0, "{err}");
-        assert_eq!(err.matches("error:").count(), 1, "{err}");
-        assert!(err.contains(says), "{err}");
-    }
+    let two_deformable = [
+        "run",
+        "scenarios/penetration_coarse.ron",
+        "--set",
+        "bodies[rod].motion=Deformable",
+        "--quiet",
+        "--no-mcap",
+        "--out",
+        dir.to_str().unwrap(),
+    ];
+    let (code, _, err) = mpirun(2, &two_deformable);
+    assert_ne!(code, 0, "{err}");
+    assert_eq!(err.matches("error:").count(), 1, "{err}");
+    assert!(
+        err.contains("kernel contact between deformable bodies is not spread over ranks"),
+        "{err}"
+    );
     let (code, _, err) = mpirun(2, &["check", "scenarios/taylor_bar_coarse.ron"]);
     assert_ne!(code, 0);
     assert_eq!(err.matches("error:").count(), 1, "{err}");

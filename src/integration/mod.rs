@@ -42,7 +42,7 @@ use crate::scatter::Scatter;
 use crate::shape::{Hessian, Separations, SingularMoment};
 
 use serde::{Deserialize, Serialize};
-pub use vc::BoundaryFacets;
+pub use vc::{BoundaryFacets, OneProcess, Spread};
 
 use crate::shape::UnresolvedBasis;
 
@@ -209,7 +209,7 @@ pub struct GradientOperator {
     /// would exceed [`MAX_STIFFENING`]; empty unless stabilised.
     pub stabilisation_scale: Vec<f64>,
     /// Nodes of the last build whose cell had a point on the constant basis
-    /// ([`UnresolvedBasis::ConstantBasis`]).
+    /// ([`UnresolvedBasis::ConstantBasis`]), of those this rank owns ([`Spread::owns`]).
     pub constant_basis_nodes: usize,
     facet_values: Vec<f64>,
     facet_offsets: Vec<usize>,
@@ -235,7 +235,8 @@ impl GradientOperator {
 
     /// Build the operators of scheme `kind` (MSNNI factor `beta`) for every node, aligned
     /// with `neighbours.indices`, with `unresolved` where the neighbours do not resolve the
-    /// linear basis; `facets` are the boundary points of the VC correction. `positions` are
+    /// linear basis; `facets` are the boundary points of the VC correction, its nodes spread
+    /// as `spread` says. `positions` are
     /// those of every node the rows index: the particles' own, followed by any ghosts'
     /// ([`crate::solver::Halo`]).
     #[allow(clippy::too_many_arguments)]
@@ -249,8 +250,9 @@ impl GradientOperator {
         bodies: &[Body],
         neighbours: &NeighbourList,
         facets: &BoundaryFacets,
+        spread: &mut dyn Spread,
     ) -> Result<(), ShapeFailure> {
-        self.constant_basis_nodes = node_operators(
+        let built = node_operators(
             kind,
             beta,
             unresolved,
@@ -261,7 +263,12 @@ impl GradientOperator {
             &mut self.trial,
             &mut self.second,
             &mut self.stiffening,
-        )?;
+            &*spread,
+        );
+        if kind.variationally_consistent() && spread.any_failed(built.is_err()) {
+            return built.map(|_| ());
+        }
+        self.constant_basis_nodes = built?;
         if kind.stabilised() {
             self.stabilisation_scale.clear();
             self.stabilisation_scale
@@ -278,7 +285,9 @@ impl GradientOperator {
             self.stiffening.clear();
         }
         if kind.variationally_consistent() {
-            vc::correct(self, unresolved, particles, bodies, neighbours, facets)?;
+            vc::correct(
+                self, unresolved, particles, bodies, neighbours, facets, spread,
+            )?;
         } else {
             self.test.clear();
             self.boundary_integral.clear();
@@ -450,7 +459,7 @@ fn node_operator_for_this_cpu() -> NodeOperator {
 /// The uncorrected trial gradients (and, for the stabilised schemes, the stabilisation
 /// operators and each node's [`node_stiffening`], formed while its row is in cache) of every
 /// node (MSNNI factor `beta`); returns the number of nodes with a point on the constant
-/// basis.
+/// basis that `spread` owns.
 #[allow(clippy::too_many_arguments)]
 fn node_operators(
     kind: IntegrationKind,
@@ -463,6 +472,7 @@ fn node_operators(
     gradients: &mut Vec<DVec3>,
     second: &mut Vec<Hessian>,
     stiffening: &mut Vec<f64>,
+    spread: &dyn Spread,
 ) -> Result<usize, ShapeFailure> {
     // Every node operator writes the whole of its rows, so the arrays are resized, not
     // cleared (zeroing them every step would be wasted work).
@@ -513,7 +523,7 @@ fn node_operators(
             *stiffening = node_stiffening(row_gradients, row_second, weights / operands.volume);
         }
         result
-            .map(usize::from)
+            .map(|constant| usize::from(constant && spread.owns(node)))
             .map_err(|cause| ShapeFailure { node, cause })
     };
     let scratch = || (Vec::new(), Separations::default());

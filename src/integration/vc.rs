@@ -27,6 +27,10 @@
 //! velocity gradient. The point sits half a nodal cell out from its node along the current
 //! normal, `x_B = x_L + (s_L / 2) a_B / |a_B|` with `s_L = V_L^(1/3)`: at `t = 0` on the
 //! lattice this is exactly the centre of the exposed face of the SNNI cell.
+//!
+//! **On ranks** ([`Spread`]): the sums `b_I` and the moments are cut into chunks by global
+//! index, as the internal force is, and every ghost node then takes its owner's `xi_I`, whose
+//! sums hold terms from nodes the ghost's rank does not hold.
 
 use glam::{DMat3, DVec3};
 use rayon::prelude::*;
@@ -34,7 +38,7 @@ use rayon::prelude::*;
 use super::{GradientOperator, ShapeFailure};
 use crate::neighbours::{split_rows_mut, NeighbourList};
 use crate::particles::{Body, Particles};
-use crate::scatter::even_bounds;
+use crate::scatter::{even_bounds, TASKS};
 use crate::shape::UnresolvedBasis;
 use crate::shape::{self, Separations};
 
@@ -67,6 +71,13 @@ impl BoundaryFacets {
         }
     }
 
+    /// The points of `node`: the facets are in ascending node order, as set up (each body's
+    /// exposed faces, [`crate::geometry::exposed_faces`], node by node).
+    pub fn of_node(&self, node: usize) -> std::ops::Range<usize> {
+        let at = |n: usize| self.node.partition_point(|&m| (m as usize) < n);
+        at(node)..at(node + 1)
+    }
+
     /// Current position of point `f`: half a nodal cell out from its node along the normal.
     pub fn point(&self, f: usize, particles: &Particles) -> DVec3 {
         let node = self.node[f] as usize;
@@ -86,8 +97,51 @@ impl BoundaryFacets {
     }
 }
 
+/// How the nodes are spread over ranks ([`crate::solver::Domain`] on ranks): which local
+/// nodes count as this rank's, and for the VC correction the source chunks of its two sums
+/// and the ghosts' `xi`. [`OneProcess`] owns every node, cuts evenly and has no ghosts.
+pub trait Spread: Sync {
+    /// Whether this rank owns local node `node` (the nodes that count in its totals).
+    fn owns(&self, node: usize) -> bool;
+    /// The bounds of the [`TASKS`] source chunks of a sum over `n` local nodes
+    /// ([`crate::scatter::Scatter::add`]).
+    fn node_chunks(&self, n: usize) -> [usize; TASKS + 1];
+    /// The same over the `n` local boundary points.
+    fn facet_chunks(&self, n: usize) -> [usize; TASKS + 1];
+    /// Give every ghost node its owner's `xi` (collective on ranks).
+    fn share(&mut self, xi: &mut [DVec3]);
+    /// Whether `failed` holds on any rank (collective on ranks): a build that failed on one
+    /// rank stops on every rank before the exchange of `xi`, which the failed rank would
+    /// never enter.
+    fn any_failed(&self, failed: bool) -> bool;
+}
+
+/// All nodes in one process.
+pub struct OneProcess;
+
+impl Spread for OneProcess {
+    fn owns(&self, _node: usize) -> bool {
+        true
+    }
+
+    fn node_chunks(&self, n: usize) -> [usize; TASKS + 1] {
+        even_bounds(n)
+    }
+
+    fn facet_chunks(&self, n: usize) -> [usize; TASKS + 1] {
+        even_bounds(n)
+    }
+
+    fn share(&mut self, _xi: &mut [DVec3]) {}
+
+    fn any_failed(&self, failed: bool) -> bool {
+        failed
+    }
+}
+
 /// Compute the boundary integrals and the corrected test gradients of `op` from its trial
-/// gradients; `unresolved` as for the trial gradients.
+/// gradients; `unresolved` as for the trial gradients. A boundary point of a node without a
+/// row (a ghost of the second layer, [`crate::solver::Domain`]) adds nothing.
 pub(super) fn correct(
     op: &mut GradientOperator,
     unresolved: UnresolvedBasis,
@@ -95,6 +149,7 @@ pub(super) fn correct(
     bodies: &[Body],
     neighbours: &NeighbourList,
     facets: &BoundaryFacets,
+    spread: &mut dyn Spread,
 ) -> Result<(), ShapeFailure> {
     let n = particles.len();
     // Shape-function values at each boundary point, over its node's row.
@@ -114,11 +169,14 @@ pub(super) fn correct(
         slices.push(head);
         rest = tail;
     }
-    slices.into_par_iter().enumerate().try_for_each_init(
+    let facet_values = slices.into_par_iter().enumerate().try_for_each_init(
         || (Separations::default(), Vec::new()),
         |(separations, padded), (f, values)| {
             let node = facets.node[f] as usize;
             let row = neighbours.row(node);
+            if row.is_empty() {
+                return Ok(());
+            }
             let x_node = particles.position[node];
             let x_b = facets.point(f, particles);
             separations.fill(x_node, row, &particles.position);
@@ -129,12 +187,17 @@ pub(super) fn correct(
             values.copy_from_slice(&padded[..row.len()]);
             Ok(())
         },
-    )?;
+    );
+    if spread.any_failed(facet_values.is_err()) {
+        // Failed here or on another rank: the error is this rank's, if any (the stage's
+        // vote reports it, crate::solver::Simulation::agree).
+        return facet_values;
+    }
     // b_I = sum_B Psi_I(x_B) a_B.
     let (values, offsets) = (&op.facet_values, &op.facet_offsets);
     op.boundary_scatter.add(
         n,
-        &even_bounds(facets.len()),
+        &spread.facet_chunks(facets.len()),
         &mut op.boundary_integral,
         |f, part| {
             let a = facets.area[f];
@@ -158,7 +221,7 @@ pub(super) fn correct(
     // (sum_L grad^Psi_I(x_L) V_L, sum_L phi_I(x_L) V_L) per node I.
     let (trial, phi) = (&op.trial, &op.kernel_values);
     op.moment_scatter
-        .add(n, &even_bounds(n), &mut op.moments, |node, part| {
+        .add(n, &spread.node_chunks(n), &mut op.moments, |node, part| {
             let volume = particles.volume[node];
             let range = neighbours.row_range(node);
             for ((&i, g), w) in neighbours
@@ -178,6 +241,7 @@ pub(super) fn correct(
             .zip(moments.par_iter())
             .map(|(b, m)| (*b - m.truncate()) / m.w),
     );
+    spread.share(&mut op.xi);
     let xi = &op.xi;
     op.test.resize(trial.len(), DVec3::ZERO);
     let rows = split_rows_mut(&mut op.test, &neighbours.offsets);

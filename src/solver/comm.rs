@@ -26,6 +26,11 @@ pub trait Comm: Send + Sync + Debug {
     fn rank(&self) -> usize;
     /// The number of processes.
     fn size(&self) -> usize;
+    /// The number of processes on this process's host, which share its memory (this one
+    /// included).
+    fn ranks_on_host(&self) -> usize {
+        1
+    }
     /// Each entry of `x` replaced by its smallest value over all ranks.
     fn min_all(&self, x: &mut [f64]);
     /// Each entry of `x` replaced by its largest value over all ranks.

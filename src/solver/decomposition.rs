@@ -27,10 +27,11 @@ use std::sync::Arc;
 use glam::{DMat3, DVec3};
 
 use super::{Comm, EnergyLedger, Simulation, SingleProcess, Stabilisation};
+use crate::integration::{BoundaryFacets, Spread};
 use crate::neighbours::{candidate_radius, largest_move_over, NeighbourList, SKIN_FRACTION};
 use crate::particles::Motion;
 use crate::particles::Particles;
-use crate::scatter::TASKS;
+use crate::scatter::{even_bounds, TASKS};
 
 /// The partition is recomputed at a candidate search when the heaviest rank's owned cost
 /// exceeds the mean by this factor.
@@ -162,6 +163,10 @@ pub struct ParallelCounters {
     pub ghosts: usize,
     /// Bytes this rank sent in the per-step exchange of the ghosts' velocities.
     pub velocity_bytes: f64,
+    /// Bytes this rank sent in the per-step exchange of the ghosts' VC corrections `xi`
+    /// (none for the other schemes).
+    #[serde(default)]
+    pub correction_bytes: f64,
     /// Bytes this rank sent at the candidate searches (migrating nodes and new ghosts).
     pub redistribution_bytes: f64,
     /// Per-step exchanges made.
@@ -209,6 +214,10 @@ pub struct Domain {
     receive: Vec<Vec<u32>>,
     /// The number of nodes over all ranks.
     global_nodes: usize,
+    /// Per local VC boundary point, its global index, ascending; empty in a single process.
+    facet_global: Vec<u32>,
+    /// The number of VC boundary points over all ranks.
+    global_facets: usize,
     /// Per body, the global index of its first node.
     body_start: Vec<usize>,
     /// The local nodes' positions at the last redistribution.
@@ -237,6 +246,8 @@ impl Default for Domain {
             send: Vec::new(),
             receive: Vec::new(),
             global_nodes: 0,
+            facet_global: Vec::new(),
+            global_facets: 0,
             body_start: Vec::new(),
             reference: Vec::new(),
             margin: 0.0,
@@ -248,32 +259,76 @@ impl Default for Domain {
 }
 
 /// A node's record as it crosses ranks: its global index, [`Particles::pack_node`],
-/// [`Stabilisation::pack_node`] and its contact stress (the friction layer's state, which
-/// the next contact update starts from).
+/// [`Stabilisation::pack_node`], its contact stress (the friction layer's state, which
+/// the next contact update starts from) and, under a VC scheme, its boundary points
+/// ([`FACET_RECORD`]).
 fn pack(sim: &Simulation, global: u32, i: usize, out: &mut Vec<f64>) {
     out.push(f64::from(global));
     sim.particles.pack_node(i, out);
     sim.stabilisation.pack_node(i, out);
     let contact = sim.contact.stress.get(i).copied().unwrap_or(DMat3::ZERO);
     out.extend_from_slice(&contact.to_cols_array());
+    if sim.discretisation.integration.variationally_consistent() {
+        let facets = sim.facets.of_node(i);
+        let start = out.len();
+        out.push(facets.len() as f64);
+        for f in facets {
+            let g = sim.domain.facet_global.get(f).map_or(f, |&g| g as usize);
+            out.push(g as f64);
+            out.extend_from_slice(&sim.facets.area[f].to_array());
+        }
+        out.resize(start + FACET_RECORD, 0.0);
+    }
 }
 
 /// Numbers per node in a [`Simulation`]'s contact record.
 const CONTACT_RECORD: usize = 9;
 
-/// The nodes of `records` (each of [`pack`], in ascending global index) as particles,
-/// stabilisation states and contact stresses.
-fn unpack<'a>(records: impl Iterator<Item = &'a [f64]>) -> (Particles, Stabilisation, Vec<DMat3>) {
-    let (mut particles, mut stabilisation, mut contact) =
-        (Particles::default(), Stabilisation::default(), Vec::new());
-    for r in records {
+/// The most VC boundary points of one node: the six faces of its lattice cell.
+const NODE_FACETS: usize = 6;
+
+/// Numbers per node in a record's VC boundary points: their count, then per point its global
+/// index and area vector, padded to [`NODE_FACETS`] points.
+const FACET_RECORD: usize = 1 + 4 * NODE_FACETS;
+
+/// The local nodes of a set of records ([`unpack`]).
+struct Unpacked {
+    particles: Particles,
+    stabilisation: Stabilisation,
+    contact: Vec<DMat3>,
+    /// The nodes' VC boundary points, by local node.
+    facets: BoundaryFacets,
+    /// Their global indices.
+    facet_global: Vec<u32>,
+}
+
+/// The nodes of `records` (each of [`pack`], in ascending global index, `facet_record`
+/// numbers of boundary points at the end) as particles, stabilisation states, contact
+/// stresses and boundary points.
+fn unpack<'a>(records: impl Iterator<Item = &'a [f64]>, facet_record: usize) -> Unpacked {
+    let mut out = Unpacked {
+        particles: Particles::default(),
+        stabilisation: Stabilisation::default(),
+        contact: Vec::new(),
+        facets: BoundaryFacets::default(),
+        facet_global: Vec::new(),
+    };
+    for (k, r) in records.enumerate() {
+        let (r, points) = r.split_at(r.len() - facet_record);
         let (node, rest) = r[1..].split_at(Particles::RECORD);
-        let (points, layer) = rest.split_at(rest.len() - CONTACT_RECORD);
-        particles.push_packed(node);
-        stabilisation.push_packed(points);
-        contact.push(DMat3::from_cols_slice(layer));
+        let (stress_points, layer) = rest.split_at(rest.len() - CONTACT_RECORD);
+        out.particles.push_packed(node);
+        out.stabilisation.push_packed(stress_points);
+        out.contact.push(DMat3::from_cols_slice(layer));
+        if let Some((&count, points)) = points.split_first() {
+            for p in points.chunks_exact(4).take(count as usize) {
+                out.facets.node.push(k as u32);
+                out.facets.area.push(DVec3::from_slice(&p[1..]));
+                out.facet_global.push(p[0] as u32);
+            }
+        }
     }
-    (particles, stabilisation, contact)
+    out
 }
 
 /// The distance from `x` to the box `[lo, hi]` (infinite for an empty box).
@@ -342,9 +397,18 @@ impl Domain {
     /// then gives the ghosts their owners' positions bit for bit (the same `x + dt v`), and
     /// the velocity update keeps their velocity before it, as their owners do.
     pub fn exchange_velocities(&mut self, p: &mut Particles) {
+        if let Some(bytes) = self.exchange_ghosts(&mut p.velocity) {
+            self.counters.velocity_bytes += bytes;
+            self.counters.exchanges += 1;
+        }
+    }
+
+    /// Every ghost's entry of the per-node `values` set to its owner's; the bytes this rank
+    /// sent, or `None` in a single process. Collective.
+    fn exchange_ghosts(&self, values: &mut [DVec3]) -> Option<f64> {
         // A rank left with no nodes still takes part.
         if !self.distributed() {
-            return;
+            return None;
         }
         let outgoing: Vec<Vec<f64>> = self
             .send
@@ -352,18 +416,52 @@ impl Domain {
             .map(|nodes| {
                 nodes
                     .iter()
-                    .flat_map(|&i| p.velocity[i as usize].to_array())
+                    .flat_map(|&i| values[i as usize].to_array())
                     .collect()
             })
             .collect();
-        self.counters.velocity_bytes += 8.0 * outgoing.iter().map(Vec::len).sum::<usize>() as f64;
-        self.counters.exchanges += 1;
+        let bytes = 8.0 * outgoing.iter().map(Vec::len).sum::<usize>() as f64;
         let incoming = self.comm.exchange(outgoing);
         for (slots, m) in self.receive.iter().zip(&incoming) {
             for (&i, v) in slots.iter().zip(m.chunks_exact(3)) {
-                p.velocity[i as usize] = DVec3::from_slice(v);
+                values[i as usize] = DVec3::from_slice(v);
             }
         }
+        Some(bytes)
+    }
+}
+
+/// The VC correction on ranks: its sums over the nodes and over the boundary points cut by
+/// global index, as [`Domain::source_bounds`] cuts the force's, and the ghosts' `xi` their
+/// owners' (the only per-step exchange besides the velocities).
+impl Spread for Domain {
+    fn owns(&self, node: usize) -> bool {
+        Domain::owns(self, node)
+    }
+
+    fn node_chunks(&self, n: usize) -> [usize; TASKS + 1] {
+        self.source_bounds(n)
+    }
+
+    fn facet_chunks(&self, n: usize) -> [usize; TASKS + 1] {
+        if self.global.is_empty() {
+            return even_bounds(n);
+        }
+        let chunk = self.global_facets.div_ceil(TASKS).max(1);
+        std::array::from_fn(|t| {
+            let first = (t * chunk).min(self.global_facets);
+            self.facet_global.partition_point(|&g| (g as usize) < first)
+        })
+    }
+
+    fn share(&mut self, xi: &mut [DVec3]) {
+        if let Some(bytes) = self.exchange_ghosts(xi) {
+            self.counters.correction_bytes += bytes;
+        }
+    }
+
+    fn any_failed(&self, failed: bool) -> bool {
+        self.comm.any(failed)
     }
 }
 
@@ -390,22 +488,6 @@ impl Simulation {
                 "it has {deformable} deformable bodies: kernel contact between deformable \
                  bodies is not spread over ranks (against rigid bodies it is)"
             ));
-        }
-        let kind = self.discretisation.integration;
-        if kind.variationally_consistent() {
-            return refuse(format!(
-                "{kind:?}: the VC correction's boundary points are not spread over ranks"
-            ));
-        }
-        if self.halo.active() {
-            return refuse("planes of symmetry are not spread over ranks".into());
-        }
-        if self.discretisation.unresolved_basis != crate::shape::UnresolvedBasis::Refuse {
-            return refuse(
-                "unresolved_basis: ConstantBasis is not spread over ranks (its count of nodes \
-                 would include the ghosts)"
-                    .into(),
-            );
         }
         if let Some(body) = self
             .bodies
@@ -452,7 +534,7 @@ impl Simulation {
             pack(&self, i as u32, i, &mut records);
         }
         let length = self.record_length();
-        let (particles, stabilisation, contact) = unpack(records.chunks_exact(length));
+        let nodes = unpack(records.chunks_exact(length), self.facet_record());
         let margin = if self.in_contact() {
             SKIN_FRACTION * self.contact_radius()
         } else {
@@ -467,6 +549,8 @@ impl Simulation {
             send: Vec::new(),
             receive: Vec::new(),
             global_nodes: n,
+            facet_global: nodes.facet_global.clone(),
+            global_facets: self.facets.len(),
             body_start: self.bodies.iter().map(|b| b.nodes.start).collect(),
             reference: Vec::new(),
             margin,
@@ -475,10 +559,7 @@ impl Simulation {
             counters: ParallelCounters::default(),
         };
         self.domain.counters.ranks = self.domain.comm.size();
-        self.particles = particles;
-        self.stabilisation = stabilisation;
-        self.contact.stress = contact;
-        self.set_local_bodies();
+        self.set_nodes(nodes);
         self.redistribute(false);
         Ok(self)
     }
@@ -547,7 +628,16 @@ impl Simulation {
 
     /// Numbers per node in a record of [`pack`].
     fn record_length(&self) -> usize {
-        1 + Particles::RECORD + self.stabilisation_record() + CONTACT_RECORD
+        1 + Particles::RECORD + self.stabilisation_record() + CONTACT_RECORD + self.facet_record()
+    }
+
+    /// Numbers per node in a record's VC boundary points: none unless corrected.
+    fn facet_record(&self) -> usize {
+        if self.discretisation.integration.variationally_consistent() {
+            FACET_RECORD
+        } else {
+            0
+        }
     }
 
     /// At a candidate search: the partition recomputed if it is out of balance (or
@@ -665,7 +755,7 @@ impl Simulation {
             }
         }
         local.sort_unstable_by_key(|l| l.0);
-        let (particles, stabilisation, contact) = unpack(local.iter().map(|l| l.4));
+        let nodes = unpack(local.iter().map(|l| l.4), self.facet_record());
         let mut receive = vec![Vec::new(); size];
         for (k, &(_, owned, _, r, _)) in local.iter().enumerate() {
             if !owned {
@@ -691,11 +781,18 @@ impl Simulation {
         self.domain.counters.redistributions += 1;
         self.domain.counters.redistribution_bytes += bytes;
         self.domain.global = global;
-        self.domain.reference = particles.position.clone();
-        self.particles = particles;
-        self.stabilisation = stabilisation;
-        self.contact.stress = contact;
+        self.domain.reference = nodes.particles.position.clone();
+        self.domain.facet_global = nodes.facet_global.clone();
+        self.set_nodes(nodes);
         self.contact.forget_candidates();
+    }
+
+    /// Keep `nodes` as this rank's local nodes.
+    fn set_nodes(&mut self, nodes: Unpacked) {
+        self.particles = nodes.particles;
+        self.stabilisation = nodes.stabilisation;
+        self.contact.stress = nodes.contact;
+        self.facets = nodes.facets;
         self.set_local_bodies();
     }
 
@@ -793,9 +890,10 @@ impl Simulation {
             c.redistribution_bytes,
             c.migrated as f64,
             contact_pairs as f64,
+            c.correction_bytes,
         ];
         comm.sum_all(&mut totals);
-        let mut largest = [c.owned as f64, self.constant_basis_nodes_max as f64];
+        let mut largest = [c.owned as f64];
         comm.max_all(&mut largest);
         let gathered = comm.gather(mine);
         let template = self.domain.template.as_ref()?;
@@ -806,17 +904,19 @@ impl Simulation {
             .collect();
         records.sort_unstable_by_key(|r| r[0] as u32);
         let mut view = (**template).clone();
-        let (particles, stabilisation, contact) = unpack(records.into_iter());
-        view.particles = particles;
-        view.stabilisation = stabilisation;
-        view.contact.stress = contact;
+        let nodes = unpack(records.into_iter(), self.facet_record());
+        view.particles = nodes.particles;
+        view.stabilisation = nodes.stabilisation;
+        view.contact.stress = nodes.contact;
+        view.facets = nodes.facets;
         view.time = self.time;
         view.step = self.step;
         view.dt = self.dt;
         view.ledger = EnergyLedger::from_array(ledger);
         view.stage_times = self.stage_times.clone();
         view.initial_kinetic = self.initial_kinetic;
-        view.constant_basis_nodes_max = largest[1] as usize;
+        view.constant_basis_nodes = self.constant_basis_nodes;
+        view.constant_basis_nodes_max = self.constant_basis_nodes_max;
         view.search.searches = self.search.searches;
         view.domain.totals = Some(RankTotals {
             neighbour_pairs: totals[0] as usize,
@@ -826,6 +926,7 @@ impl Simulation {
                 owned: largest[0] as usize,
                 ghosts: totals[1] as usize,
                 velocity_bytes: totals[2],
+                correction_bytes: totals[6],
                 redistribution_bytes: totals[3],
                 migrated: totals[4] as u64,
                 ..c
@@ -888,13 +989,20 @@ mod tests {
         );
         let vc = sim(
             "scenarios/taylor_bar_coarse.ron",
-            &["discretisation.integration=VcSnni"],
+            &["discretisation.integration=VcNsni"],
         );
-        assert!(vc
+        assert_eq!(vc.distributable(2), Ok(()));
+        let perforation = sim("scenarios/perforation_coarse.ron", &[]);
+        assert_eq!(perforation.distributable(2), Ok(()));
+        let two = sim(
+            "scenarios/penetration_coarse.ron",
+            &["bodies[rod].motion=Deformable"],
+        );
+        assert!(two
             .distributable(2)
             .unwrap_err()
             .reason
-            .contains("VC correction"));
+            .contains("2 deformable bodies"));
         let wall = sim("scenarios/taylor_bar_coarse_wall.ron", &[]);
         assert_eq!(wall.distributable(2), Ok(()));
         let rod = sim("scenarios/penetration_coarse.ron", &[]);
@@ -903,11 +1011,7 @@ mod tests {
             "scenarios/taylor_bar_symmetry.ron",
             &["bodies[bar].spacing=0.0005"],
         );
-        assert!(half
-            .distributable(2)
-            .unwrap_err()
-            .reason
-            .contains("symmetry"));
+        assert_eq!(half.distributable(2), Ok(()));
     }
 
     #[test]

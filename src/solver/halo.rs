@@ -26,6 +26,7 @@ use std::ops::Range;
 use glam::DVec3;
 use serde::{Deserialize, Serialize};
 
+use super::Comm;
 use crate::boundary::Boundary;
 use crate::particles::Particles;
 
@@ -65,11 +66,11 @@ impl Mirror {
 pub struct Halo {
     /// The planes of symmetry.
     mirrors: Vec<Mirror>,
-    /// Per ghost, its owner (global node index).
+    /// Per ghost, its owner (node index; local to the rank on ranks).
     owner: Vec<u32>,
     /// Per ghost, the planes it is the image across: bit `k` for `mirrors[k]`.
     across: Vec<u8>,
-    /// Per search group, the range of its ghosts (global indices, after the owned nodes).
+    /// Per search group, the range of its ghosts (node indices, after the owned nodes).
     group_ghosts: Vec<Range<usize>>,
     /// Number of owned nodes at the last selection.
     owned: usize,
@@ -136,7 +137,17 @@ impl Halo {
     /// image closer than the reach is then a stored pair, and no pair of a node and an
     /// unstored image can come closer than the search radius before the candidates are
     /// stale ([`crate::neighbours::largest_move_about`]). Then [`Self::refresh`].
-    pub fn select(&mut self, p: &Particles, groups: &[Range<usize>], reach: &[f64]) {
+    ///
+    /// On ranks `p` holds this rank's nodes, owned and ghosts ([`super::Domain`]), and the
+    /// depths are the largest over the ranks (collective): each rank keeps the images that
+    /// one process keeps of its nodes, in the same order.
+    pub fn select(
+        &mut self,
+        p: &Particles,
+        groups: &[Range<usize>],
+        reach: &[f64],
+        comm: &dyn Comm,
+    ) {
         self.owner.clear();
         self.across.clear();
         self.group_ghosts.clear();
@@ -146,7 +157,7 @@ impl Halo {
             .collect();
         for (nodes, &reach) in groups.iter().zip(reach) {
             let start = p.len() + self.owner.len();
-            let depth: Vec<f64> = self
+            let mut depth: Vec<f64> = self
                 .mirrors
                 .iter()
                 .map(|m| {
@@ -156,6 +167,7 @@ impl Halo {
                         .fold(0.0, f64::max)
                 })
                 .collect();
+            comm.max_all(&mut depth);
             for &set in &sets {
                 for i in nodes.clone() {
                     let near = self.mirrors.iter().enumerate().all(|(k, m)| {

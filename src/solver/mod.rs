@@ -171,8 +171,10 @@ pub struct Simulation {
     pub stage_times: StageTimes,
     /// Kinetic energy at t = 0 (J).
     pub initial_kinetic: f64,
-    /// The most nodes with a point on the constant basis in any one step so far
+    /// Nodes with a point on the constant basis in the last step, over all ranks
     /// ([`UnresolvedBasis::ConstantBasis`]).
+    constant_basis_nodes: usize,
+    /// The most nodes with a point on the constant basis in any one step so far.
     pub constant_basis_nodes_max: usize,
     /// Kernel contact between the bodies.
     pub contact: KernelContact,
@@ -359,10 +361,10 @@ impl Simulation {
         self.build_shape_functions(UnresolvedBasis::Refuse)
     }
 
-    /// Nodes whose cell had a point on the constant basis in the last step
+    /// Nodes whose cell had a point on the constant basis in the last step, over all ranks
     /// ([`UnresolvedBasis::ConstantBasis`]).
     pub fn constant_basis_nodes(&self) -> usize {
-        self.operator.constant_basis_nodes
+        self.constant_basis_nodes
     }
 
     /// Contact pairs of the last contact stage (of the owned nodes' rows, over all ranks, in
@@ -413,13 +415,14 @@ impl Simulation {
         })
     }
 
-    /// Estimated peak memory of this run (bytes); see [`estimated_memory_bytes`].
+    /// Estimated peak memory of this run in one process (bytes); see
+    /// [`estimated_memory_bytes`].
     pub fn estimated_memory_bytes(&self) -> f64 {
         let bodies: Vec<(f64, f64)> = self
             .bodies
             .iter()
             .map(|b| (b.spacing, b.nodes.len() as f64))
             .collect();
-        estimated_memory_bytes(&self.discretisation, &bodies)
+        estimated_memory_bytes(&self.discretisation, &bodies, 1)
     }
 }

@@ -16,6 +16,7 @@ use super::Comm;
 pub struct MpiComm {
     rank: usize,
     size: usize,
+    on_host: usize,
 }
 
 impl MpiComm {
@@ -25,6 +26,7 @@ impl MpiComm {
         MpiComm {
             rank: world.rank() as usize,
             size: world.size() as usize,
+            on_host: world.split_shared(world.rank()).size() as usize,
         }
     }
 
@@ -72,6 +74,10 @@ impl Comm for MpiComm {
 
     fn size(&self) -> usize {
         self.size
+    }
+
+    fn ranks_on_host(&self) -> usize {
+        self.on_host
     }
 
     fn min_all(&self, x: &mut [f64]) {

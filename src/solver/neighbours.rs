@@ -33,7 +33,8 @@ impl Simulation {
             if stale {
                 let nodes: Vec<_> = groups.iter().map(|g| g.nodes.clone()).collect();
                 let reach: Vec<f64> = groups.iter().map(|g| candidate_radius(g.radius)).collect();
-                self.halo.select(&self.particles, &nodes, &reach);
+                self.halo
+                    .select(&self.particles, &nodes, &reach, self.domain.comm());
             } else {
                 self.halo.refresh(&self.particles);
             }

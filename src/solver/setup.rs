@@ -77,6 +77,7 @@ impl Simulation {
             ledger: EnergyLedger::default(),
             stage_times: StageTimes::default(),
             initial_kinetic: 0.0,
+            constant_basis_nodes: 0,
             constant_basis_nodes_max: 0,
             contact,
             rigid,
@@ -143,7 +144,16 @@ impl Simulation {
 /// their reference positions; index lists count twice (they are assembled from per-task
 /// pieces), plus a fixed 32 MiB for the program itself. Needs no particles, so it can
 /// refuse a run before allocating them.
-pub fn estimated_memory_bytes(discretisation: &Discretisation, bodies: &[(f64, f64)]) -> f64 {
+///
+/// Spread over `ranks` MPI ranks (docs/parallel.md), per rank: every rank holds the whole
+/// node state while it sets up (rank 0 keeps it, for the outputs), and the rows of its part
+/// and of its first ghost layer, taken as twice its share of the nodes (at most all of them;
+/// a part of 10^5 nodes or more has fewer first-layer ghosts than owned nodes).
+pub fn estimated_memory_bytes(
+    discretisation: &Discretisation,
+    bodies: &[(f64, f64)],
+    ranks: usize,
+) -> f64 {
     let kind = discretisation.integration;
     let stabilisation = std::mem::size_of::<NodeStressPoints>()
         + std::mem::size_of::<[DMat3; 3]>()
@@ -170,7 +180,8 @@ pub fn estimated_memory_bytes(discretisation: &Discretisation, bodies: &[(f64, f
                 h,
             );
             let ball = 4.0 / 3.0 * std::f64::consts::PI * (r / h).powi(3);
-            nodes * (node_state as f64 + ball * (per_pair as f64 + per_candidate))
+            let with_rows = nodes * (2.0 / ranks.max(1) as f64).min(1.0);
+            nodes * node_state as f64 + with_rows * ball * (per_pair as f64 + per_candidate)
         })
         .sum();
     program + nodes

@@ -22,6 +22,7 @@ impl Simulation {
                 &self.bodies,
                 &self.neighbours,
                 &self.facets,
+                &mut self.domain,
             )
             .map_err(|ShapeFailure { node, cause }| {
                 let (body, particle) = self.locate(node);
@@ -33,9 +34,13 @@ impl Simulation {
                     cause,
                 }
             })?;
-        self.constant_basis_nodes_max = self
-            .constant_basis_nodes_max
-            .max(self.operator.constant_basis_nodes);
+        let mut count = [self.operator.constant_basis_nodes as f64];
+        if unresolved != UnresolvedBasis::Refuse {
+            self.domain.comm().sum_all(&mut count);
+        }
+        self.constant_basis_nodes = count[0] as usize;
+        self.constant_basis_nodes_max =
+            self.constant_basis_nodes_max.max(self.constant_basis_nodes);
         Ok(())
     }
 }

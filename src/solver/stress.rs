@@ -108,8 +108,11 @@ impl Simulation {
         }
         if vc {
             self.facets.advance(&rates.velocity_gradient, dt);
-            let power = &rates.vc_power;
-            self.ledger.vc_correction += dt * sums(power.len(), |i| [power[i]])[0];
+            let (power, domain) = (&rates.vc_power, &self.domain);
+            let [work] = sums(power.len(), |i| {
+                [if domain.owns(i) { power[i] } else { 0.0 }]
+            });
+            self.ledger.vc_correction += dt * work;
         }
         Ok(())
     }
