@@ -465,8 +465,7 @@ impl Spread for Domain {
     }
 }
 
-/// Why a simulation cannot be spread over ranks (yet): what it has that this build only runs
-/// in one process, or more ranks than nodes.
+/// Why a simulation cannot be spread over ranks: more ranks than a deformable body's nodes.
 #[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
 #[error("cannot run on {ranks} processes: {reason}; run it in one process (without mpirun, or with -np 1)")]
 pub struct NotDistributable {
@@ -477,18 +476,10 @@ pub struct NotDistributable {
 }
 
 impl Simulation {
-    /// Why this simulation cannot run on `ranks` ranks, if it cannot: the parts of the
-    /// method that are not spread over ranks yet (docs/parallel.md, "What runs on ranks"),
-    /// or a body with fewer nodes than ranks.
+    /// Why this simulation cannot run on `ranks` ranks, if it cannot: a deformable body with
+    /// fewer nodes than ranks (docs/parallel.md, "What runs on ranks").
     pub fn distributable(&self, ranks: usize) -> Result<(), NotDistributable> {
         let refuse = |reason: String| Err(NotDistributable { ranks, reason });
-        let deformable = self.bodies.iter().filter(|b| !b.rigid()).count();
-        if deformable > 1 {
-            return refuse(format!(
-                "it has {deformable} deformable bodies: kernel contact between deformable \
-                 bodies is not spread over ranks (against rigid bodies it is)"
-            ));
-        }
         if let Some(body) = self
             .bodies
             .iter()
@@ -972,9 +963,11 @@ mod tests {
         assert_eq!(Partition::whole().owner(DVec3::ONE), 0);
     }
 
-    /// What cannot be spread over ranks is named, and more ranks than a body's nodes.
+    /// Every scenario kind spreads over ranks (VC, contact with rigid and deformable bodies,
+    /// `ConstantBasis`, a plane of symmetry); more ranks than a body's nodes are refused by
+    /// name.
     #[test]
-    fn what_cannot_be_spread_is_named() {
+    fn only_more_ranks_than_nodes_are_refused() {
         let sim = |file: &str, overrides: &[&str]| {
             let overrides: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
             let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join(file);
@@ -998,11 +991,7 @@ mod tests {
             "scenarios/penetration_coarse.ron",
             &["bodies[rod].motion=Deformable"],
         );
-        assert!(two
-            .distributable(2)
-            .unwrap_err()
-            .reason
-            .contains("2 deformable bodies"));
+        assert_eq!(two.distributable(2), Ok(()));
         let wall = sim("scenarios/taylor_bar_coarse_wall.ron", &[]);
         assert_eq!(wall.distributable(2), Ok(()));
         let rod = sim("scenarios/penetration_coarse.ron", &[]);
