@@ -464,6 +464,36 @@ mod tests {
         assert_eq!(bytes(f64::INFINITY), "more than 1.8e296 TB");
     }
 
+    /// Spread over ranks, one rank's estimate is the whole node state plus the rows of twice
+    /// its share of the nodes (all of them on 2 ranks), linear in that share; the host's
+    /// need is that times the ranks on it, and a refusal says so.
+    #[test]
+    fn memory_on_ranks_is_the_node_state_and_a_share_of_the_rows() {
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("scenarios/taylor_bar_coarse.ron");
+        let scenario = crate::scenario::load(&path, &[]).expect("a scenario");
+        let on = |ranks| scenario_memory_bytes(&scenario, ranks);
+        assert_eq!(on(2), on(1));
+        let (all, half, quarter) = (on(1), on(4), on(8));
+        assert!(all > half && half > quarter, "{all} {half} {quarter}");
+        let linear = (all - half) / (2.0 * (half - quarter));
+        assert!((linear - 1.0).abs() < 1e-12, "{linear}");
+        let crowded = Placement {
+            ranks: 2,
+            on_host: 1 << 40,
+        };
+        if available_memory_bytes().is_some() {
+            let refused = check_memory("f.ron", &scenario, crowded).unwrap_err();
+            assert!(
+                refused
+                    .to_string()
+                    .contains(&format!("on this host ({} of its 2 ranks)", 1u64 << 40)),
+                "{refused}"
+            );
+        }
+        assert!(check_memory("f.ron", &scenario, Placement::ONE_PROCESS).is_ok());
+    }
+
     #[test]
     fn bounds_name_the_field() {
         let size = RunSize {

@@ -367,6 +367,46 @@ fn a_step_failed_on_one_rank_ends_every_rank_with_one_message() {
     }
 }
 
+/// Rank 0's recording outgrowing what the file system allows mid-run (a 500 KiB file-size
+/// limit on every rank, `ulimit -f`, with `SIGXFSZ` ignored, as in `tests/recording.rs`;
+/// only rank 0 writes), and a checkpoint that is not one: every rank ends, the error is
+/// printed once, and the summary of the first says `failed`.
+#[test]
+fn an_io_failure_and_a_bad_checkpoint_end_every_rank_with_one_message() {
+    let dir = scratch("mpi_fsize");
+    let (code, _, err) = output(
+        Command::new("mpirun")
+            .args(["--allow-run-as-root", "--oversubscribe", "--timeout", "300"])
+            .args(["-np", "2", "bash", "-c"])
+            .arg(r#"trap "" XFSZ; ulimit -f 500; exec "$0" "$@""#)
+            .arg(env!("CARGO_BIN_EXE_slrkpm"))
+            .args([
+                "run",
+                "scenarios/taylor_bar_coarse.ron",
+                "--quiet",
+                "--threads",
+                "1",
+            ])
+            .args(["--out", dir.to_str().unwrap(), "--set", "end_time=3e-6"]),
+    );
+    assert_ne!(code, 0, "{err}");
+    assert_eq!(err.matches("error:").count(), 1, "{err}");
+    assert!(err.contains("File too large"), "{err}");
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(summary["status"], "failed", "{summary}");
+    assert!(
+        summary["simulated_time"].as_f64().unwrap() < 3e-6,
+        "{summary}"
+    );
+    let bad = dir.join("bad.slrkpm");
+    std::fs::write(&bad, b"not a checkpoint").unwrap();
+    let (code, _, err) = mpirun(2, &["resume", bad.to_str().unwrap(), "--quiet"]);
+    assert_ne!(code, 0, "{err}");
+    assert_eq!(err.matches("error:").count(), 1, "{err}");
+    assert!(err.contains("bad.slrkpm"), "{err}");
+}
+
 /// More ranks than a body's nodes, and `check`, get one message each.
 #[test]
 fn more_ranks_than_nodes_and_check_are_refused_once() {

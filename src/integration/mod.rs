@@ -38,11 +38,11 @@ use rayon::prelude::*;
 use crate::kernel::Kernel;
 use crate::neighbours::{split_rows_mut, NeighbourList};
 use crate::particles::{Body, Particles};
-use crate::scatter::Scatter;
+use crate::scatter::{Scatter, TASKS};
 use crate::shape::{Hessian, Separations, SingularMoment};
 
 use serde::{Deserialize, Serialize};
-pub use vc::{BoundaryFacets, OneProcess, Spread};
+pub use vc::BoundaryFacets;
 
 use crate::shape::UnresolvedBasis;
 
@@ -183,6 +183,26 @@ pub fn row_stabilisation_gradients(
         }
     }
     l
+}
+
+/// How the nodes are spread over ranks ([`crate::solver::Domain`]): which local
+/// nodes count as this rank's, and for the VC correction the source chunks of its two sums
+/// and the ghosts' `xi`. A single process's [`crate::solver::Domain`] owns every node, cuts
+/// evenly and has no ghosts.
+pub trait Spread: Sync {
+    /// Whether this rank owns local node `node` (the nodes that count in its totals).
+    fn owns(&self, node: usize) -> bool;
+    /// The bounds of the [`TASKS`] source chunks of a sum over `n` local nodes
+    /// ([`crate::scatter::Scatter::add`]).
+    fn node_chunks(&self, n: usize) -> [usize; TASKS + 1];
+    /// The same over the `n` local boundary points.
+    fn facet_chunks(&self, n: usize) -> [usize; TASKS + 1];
+    /// Give every ghost node its owner's `xi` (collective on ranks).
+    fn share(&mut self, xi: &mut [DVec3]);
+    /// Whether `failed` holds on any rank (collective on ranks): a build that failed on one
+    /// rank stops on every rank before the exchange of `xi`, which the failed rank would
+    /// never enter.
+    fn any_failed(&self, failed: bool) -> bool;
 }
 
 /// The gradient operators of one step, aligned with the neighbour rows, and the scratch

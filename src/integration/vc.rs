@@ -28,17 +28,16 @@
 //! normal, `x_B = x_L + (s_L / 2) a_B / |a_B|` with `s_L = V_L^(1/3)`: at `t = 0` on the
 //! lattice this is exactly the centre of the exposed face of the SNNI cell.
 //!
-//! **On ranks** ([`Spread`]): the sums `b_I` and the moments are cut into chunks by global
+//! **On ranks** ([`super::Spread`]): the sums `b_I` and the moments are cut into chunks by global
 //! index, as the internal force is, and every ghost node then takes its owner's `xi_I`, whose
 //! sums hold terms from nodes the ghost's rank does not hold.
 
 use glam::{DMat3, DVec3};
 use rayon::prelude::*;
 
-use super::{GradientOperator, ShapeFailure};
+use super::{GradientOperator, ShapeFailure, Spread};
 use crate::neighbours::{split_rows_mut, NeighbourList};
 use crate::particles::{Body, Particles};
-use crate::scatter::{even_bounds, TASKS};
 use crate::shape::UnresolvedBasis;
 use crate::shape::{self, Separations};
 
@@ -94,48 +93,6 @@ impl BoundaryFacets {
             let tr = l.x_axis.x + l.y_axis.y + l.z_axis.z;
             *a += dt * (tr * *a - l.transpose() * *a);
         });
-    }
-}
-
-/// How the nodes are spread over ranks ([`crate::solver::Domain`] on ranks): which local
-/// nodes count as this rank's, and for the VC correction the source chunks of its two sums
-/// and the ghosts' `xi`. [`OneProcess`] owns every node, cuts evenly and has no ghosts.
-pub trait Spread: Sync {
-    /// Whether this rank owns local node `node` (the nodes that count in its totals).
-    fn owns(&self, node: usize) -> bool;
-    /// The bounds of the [`TASKS`] source chunks of a sum over `n` local nodes
-    /// ([`crate::scatter::Scatter::add`]).
-    fn node_chunks(&self, n: usize) -> [usize; TASKS + 1];
-    /// The same over the `n` local boundary points.
-    fn facet_chunks(&self, n: usize) -> [usize; TASKS + 1];
-    /// Give every ghost node its owner's `xi` (collective on ranks).
-    fn share(&mut self, xi: &mut [DVec3]);
-    /// Whether `failed` holds on any rank (collective on ranks): a build that failed on one
-    /// rank stops on every rank before the exchange of `xi`, which the failed rank would
-    /// never enter.
-    fn any_failed(&self, failed: bool) -> bool;
-}
-
-/// All nodes in one process.
-pub struct OneProcess;
-
-impl Spread for OneProcess {
-    fn owns(&self, _node: usize) -> bool {
-        true
-    }
-
-    fn node_chunks(&self, n: usize) -> [usize; TASKS + 1] {
-        even_bounds(n)
-    }
-
-    fn facet_chunks(&self, n: usize) -> [usize; TASKS + 1] {
-        even_bounds(n)
-    }
-
-    fn share(&mut self, _xi: &mut [DVec3]) {}
-
-    fn any_failed(&self, failed: bool) -> bool {
-        failed
     }
 }
 
