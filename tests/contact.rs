@@ -61,34 +61,10 @@ fn level_set(sim: &Simulation, b: usize, x: DVec3) -> f64 {
     own / all
 }
 
-const SPHERES: &str = r#"Scenario(
-    name: "spheres",
-    end_time: 60e-6,
-    cfl: 0.5,
-    output_interval: 1e-6,
-    discretisation: (kernel: QuarticBSpline, support: 2.8, basis: Linear, integration: Snni),
-    bodies: [
-        (
-            name: "left",
-            shape: Sphere(centre: (-0.0053, 0.0, 0.0), radius: 0.005),
-            spacing: 0.001,
-            material: (density: 7850.0, youngs_modulus: 200e9, poisson_ratio: 0.3,
-                       yield_stress: 1e12, hardening: Perfect),
-            velocity: (50.0, 0.0, 0.0),
-        ),
-        (
-            name: "right",
-            shape: Sphere(centre: (0.0053, 0.0, 0.0), radius: 0.005),
-            spacing: 0.001,
-            material: (density: 7850.0, youngs_modulus: 200e9, poisson_ratio: 0.3,
-                       yield_stress: 1e12, hardening: Perfect),
-            velocity: (-50.0, 0.0, 0.0),
-        ),
-    ],
-)"#;
+const SPHERES: &str = include_str!("common/spheres.ron");
 
-/// Two equal elastic steel spheres (radius 5 mm, 1 mm spacing) meet head-on at 10 m/s each,
-/// 1 mm apart at the start. Newton's third law: the total momentum stays zero to round-off
+/// Two equal elastic steel spheres (radius 5 mm, 1 mm spacing) meet head-on at 50 m/s each,
+/// 0.6 mm apart at the start (`tests/common/spheres.ron`). Newton's third law: the total momentum stays zero to round-off
 /// (relative to `sum m |v|`); no node of one sphere ever lies inside the other's level set;
 /// the spheres come apart (each moving back, no contact pair left at the end, ~50 µs after
 /// the collision); and the energy does not grow: after the separation the mechanical

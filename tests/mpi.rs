@@ -245,42 +245,13 @@ fn plane_of_symmetry_across_ranks_is_the_single_process_run() {
 }
 
 /// Two elastic steel spheres (radius 5 mm, 1 mm spacing, 0.6 mm apart) meet head-on at 50 m/s
-/// each (the scenario of `tests/contact.rs`), to 20 µs on 2 and 3 ranks: kernel contact
-/// between deformable bodies, its level-set normals and contact pairs across the cut.
+/// each (`tests/common/spheres.ron`, as in `tests/contact.rs`), to 20 µs on 2 and 3 ranks:
+/// kernel contact between deformable bodies, its level-set normals and contact pairs across
+/// the cut.
 #[test]
 fn deformable_bodies_in_contact_are_the_single_process_run() {
-    let dir = scratch("mpi_spheres_scenario");
-    let file = dir.join("spheres.ron");
-    std::fs::write(&file, SPHERES).unwrap();
-    same_on_ranks("spheres", file.to_str().unwrap(), "20e-6", &[], &[2, 3]);
+    same_on_ranks("spheres", "tests/common/spheres.ron", "20e-6", &[], &[2, 3]);
 }
-
-/// Two spheres head-on ([`deformable_bodies_in_contact_are_the_single_process_run`]).
-const SPHERES: &str = r#"Scenario(
-    name: "spheres",
-    end_time: 20e-6,
-    cfl: 0.5,
-    output_interval: 1e-6,
-    discretisation: (kernel: QuarticBSpline, support: 2.8, basis: Linear, integration: Snni),
-    bodies: [
-        (
-            name: "left",
-            shape: Sphere(centre: (-0.0053, 0.0, 0.0), radius: 0.005),
-            spacing: 0.001,
-            material: (density: 7850.0, youngs_modulus: 200e9, poisson_ratio: 0.3,
-                       yield_stress: 1e12, hardening: Perfect),
-            velocity: (50.0, 0.0, 0.0),
-        ),
-        (
-            name: "right",
-            shape: Sphere(centre: (0.0053, 0.0, 0.0), radius: 0.005),
-            spacing: 0.001,
-            material: (density: 7850.0, youngs_modulus: 200e9, poisson_ratio: 0.3,
-                       yield_stress: 1e12, hardening: Perfect),
-            velocity: (-50.0, 0.0, 0.0),
-        ),
-    ],
-)"#;
 
 /// The coarse penetration (a free rigid rod at 600 m/s into an aluminium target) to 10 µs on
 /// 2 and 3 ranks: the rod's force, torque and inertia are summed over its nodes gathered in
