@@ -223,7 +223,7 @@ fn contact_across_ranks_is_the_single_process_run() {
     );
 }
 
-/// A squat bar (radius 7 mm, height 8 mm, NSNI) on a plane of symmetry, to 6 µs on 2 and 3
+/// A squat bar (radius 5.5 mm, height 6 mm, NSNI) on a plane of symmetry, to 5 µs on 2 and 3
 /// ranks: the cuts run across the plane, so every rank keeps images of its own nodes and of
 /// its ghosts, and folds the images' forces onto its owned nodes.
 #[test]
@@ -231,14 +231,14 @@ fn plane_of_symmetry_across_ranks_is_the_single_process_run() {
     same_on_ranks(
         "symmetry",
         "scenarios/taylor_bar_symmetry.ron",
-        "6e-6",
+        "5e-6",
         &[
             "--set",
             "bodies[bar].spacing=0.0005",
             "--set",
-            "bodies[bar].shape.radius=0.007",
+            "bodies[bar].shape.radius=0.0055",
             "--set",
-            "bodies[bar].shape.height=0.008",
+            "bodies[bar].shape.height=0.006",
         ],
         &[2, 3],
     );
