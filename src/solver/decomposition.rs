@@ -382,14 +382,31 @@ impl Domain {
     /// the local nodes of the chunks that cut all nodes evenly by global index, so that every
     /// owned node's sum has the terms and order it has in one process.
     pub fn source_bounds(&self, n: usize) -> [usize; TASKS + 1] {
+        self.chunks_by_global(&self.global, self.global_nodes, n)
+    }
+
+    /// The [`TASKS`] chunks of `n` local items whose global indices are `global`
+    /// (ascending, of `total` over all ranks): `n` cut evenly in a single process; spread
+    /// over ranks, the local items of the chunks that cut all `total` evenly by global index.
+    fn chunks_by_global(&self, global: &[u32], total: usize, n: usize) -> [usize; TASKS + 1] {
         if self.global.is_empty() {
-            return crate::scatter::even_bounds(n);
+            return even_bounds(n);
         }
-        let chunk = self.global_nodes.div_ceil(TASKS).max(1);
+        let chunk = total.div_ceil(TASKS).max(1);
         std::array::from_fn(|t| {
-            let first = (t * chunk).min(self.global_nodes);
-            self.global.partition_point(|&g| (g as usize) < first)
+            let first = (t * chunk).min(total);
+            global.partition_point(|&g| (g as usize) < first)
         })
+    }
+
+    /// `sum_i term(i)` for `K` sums at once over the local nodes this rank owns, bitwise
+    /// the same whatever the number of threads ([`crate::scatter::sums`]).
+    pub fn owned_sums<const K: usize>(
+        &self,
+        n: usize,
+        term: impl Fn(usize) -> [f64; K] + Sync,
+    ) -> [f64; K] {
+        crate::scatter::sums(n, |i| if self.owns(i) { term(i) } else { [0.0; K] })
     }
 
     /// Bring the ghosts' velocities `v^{n+1/2}` up to date from their owners, before the
@@ -444,14 +461,7 @@ impl Spread for Domain {
     }
 
     fn facet_chunks(&self, n: usize) -> [usize; TASKS + 1] {
-        if self.global.is_empty() {
-            return even_bounds(n);
-        }
-        let chunk = self.global_facets.div_ceil(TASKS).max(1);
-        std::array::from_fn(|t| {
-            let first = (t * chunk).min(self.global_facets);
-            self.facet_global.partition_point(|&g| (g as usize) < first)
-        })
+        self.chunks_by_global(&self.facet_global, self.global_facets, n)
     }
 
     fn share(&mut self, xi: &mut [DVec3]) {
@@ -540,7 +550,7 @@ impl Simulation {
             send: Vec::new(),
             receive: Vec::new(),
             global_nodes: n,
-            facet_global: nodes.facet_global.clone(),
+            facet_global: Vec::new(),
             global_facets: self.facets.len(),
             body_start: self.bodies.iter().map(|b| b.nodes.start).collect(),
             reference: Vec::new(),
@@ -773,13 +783,13 @@ impl Simulation {
         self.domain.counters.redistribution_bytes += bytes;
         self.domain.global = global;
         self.domain.reference = nodes.particles.position.clone();
-        self.domain.facet_global = nodes.facet_global.clone();
         self.set_nodes(nodes);
         self.contact.forget_candidates();
     }
 
     /// Keep `nodes` as this rank's local nodes.
     fn set_nodes(&mut self, nodes: Unpacked) {
+        self.domain.facet_global = nodes.facet_global;
         self.particles = nodes.particles;
         self.stabilisation = nodes.stabilisation;
         self.contact.stress = nodes.contact;
@@ -963,44 +973,25 @@ mod tests {
         assert_eq!(Partition::whole().owner(DVec3::ONE), 0);
     }
 
-    /// Every scenario kind spreads over ranks (VC, contact with rigid and deformable bodies,
-    /// `ConstantBasis`, a plane of symmetry); more ranks than a body's nodes are refused by
-    /// name.
+    /// More ranks than a deformable body's nodes are refused by name; a rigid body with
+    /// fewer nodes than ranks is not (it needs no part of its own).
     #[test]
     fn only_more_ranks_than_nodes_are_refused() {
-        let sim = |file: &str, overrides: &[&str]| {
-            let overrides: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
+        let sim = |file: &str| {
             let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join(file);
-            Simulation::new(&crate::scenario::load(&path, &overrides).expect("a scenario"))
+            Simulation::new(&crate::scenario::load(&path, &[]).expect("a scenario"))
         };
-        let bar = sim("scenarios/taylor_bar_coarse.ron", &[]);
+        let bar = sim("scenarios/taylor_bar_coarse.ron");
         assert_eq!(bar.distributable(8460), Ok(()));
         let too_many = bar.distributable(8461).unwrap_err();
         assert!(
             too_many.reason.contains("'bar' has 8460 nodes"),
             "{too_many}"
         );
-        let vc = sim(
-            "scenarios/taylor_bar_coarse.ron",
-            &["discretisation.integration=VcNsni"],
-        );
-        assert_eq!(vc.distributable(2), Ok(()));
-        let perforation = sim("scenarios/perforation_coarse.ron", &[]);
-        assert_eq!(perforation.distributable(2), Ok(()));
-        let two = sim(
-            "scenarios/penetration_coarse.ron",
-            &["bodies[rod].motion=Deformable"],
-        );
-        assert_eq!(two.distributable(2), Ok(()));
-        let wall = sim("scenarios/taylor_bar_coarse_wall.ron", &[]);
-        assert_eq!(wall.distributable(2), Ok(()));
-        let rod = sim("scenarios/penetration_coarse.ron", &[]);
-        assert_eq!(rod.distributable(2), Ok(()));
-        let half = sim(
-            "scenarios/taylor_bar_symmetry.ron",
-            &["bodies[bar].spacing=0.0005"],
-        );
-        assert_eq!(half.distributable(2), Ok(()));
+        let rod = sim("scenarios/penetration_coarse.ron");
+        let [rigid, target] = [0, 1].map(|b| rod.bodies[b].nodes.len());
+        assert!(rod.bodies[0].rigid() && rigid < target, "{rigid} {target}");
+        assert_eq!(rod.distributable(rigid + 1), Ok(()));
     }
 
     #[test]

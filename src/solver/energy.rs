@@ -2,7 +2,6 @@
 //! its own, so that their sum against the initial kinetic energy is a real check.
 
 use super::Simulation;
-use crate::scatter::sums;
 
 /// Energy that left the bodies' kinetic and strain energy through other channels (J).
 #[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -124,10 +123,7 @@ impl Simulation {
         let p = &self.particles;
         let bodies = &self.bodies;
         let domain = &self.domain;
-        let [kinetic, elastic, plastic] = sums(p.len(), |i| {
-            if !domain.owns(i) {
-                return [0.0; 3];
-            }
+        let [kinetic, elastic, plastic] = domain.owned_sums(p.len(), |i| {
             let v = p.full_step_velocity(i);
             let material = &bodies[p.body[i] as usize].material;
             [
@@ -142,7 +138,7 @@ impl Simulation {
             ]
         });
         let work = &self.stabilisation.work;
-        let [stabilisation] = sums(work.len(), |i| [if domain.owns(i) { work[i] } else { 0.0 }]);
+        let [stabilisation] = domain.owned_sums(work.len(), |i| [work[i]]);
         let EnergyLedger {
             wall,
             contact,

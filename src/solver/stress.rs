@@ -20,7 +20,6 @@ use crate::material::tensor::trace;
 use crate::material::MaterialError;
 use crate::neighbours::NeighbourList;
 use crate::particles::{Body, Particles};
-use crate::scatter::sums;
 
 /// Per node, what the stress stage computes beside the stress and leaves for later stages;
 /// resized, not reallocated, from step to step.
@@ -94,12 +93,8 @@ impl Simulation {
                 .zip(rates.velocity_gradient.par_iter())
                 .for_each(|(rate, l)| *rate = trace(l));
             let (p, rate, bodies) = (&self.particles, &rates.volumetric, &self.bodies);
-            let domain = &self.domain;
             let [power] =
-                sums(p.len(), |i| {
-                    if !domain.owns(i) {
-                        return [0.0];
-                    }
+                self.domain.owned_sums(p.len(), |i| {
                     [viscous_pressure(&self.bulk_viscosity, p, bodies, rate, i)
                         * rate[i]
                         * p.volume[i]]
@@ -108,10 +103,8 @@ impl Simulation {
         }
         if vc {
             self.facets.advance(&rates.velocity_gradient, dt);
-            let (power, domain) = (&rates.vc_power, &self.domain);
-            let [work] = sums(power.len(), |i| {
-                [if domain.owns(i) { power[i] } else { 0.0 }]
-            });
+            let power = &rates.vc_power;
+            let [work] = self.domain.owned_sums(power.len(), |i| [power[i]]);
             self.ledger.vc_correction += dt * work;
         }
         Ok(())
